@@ -35,7 +35,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200, help="grains in the box")
     ap.add_argument("--young", type=float, default=41.1e9, help="grains' Young's modulus (Pa)")
-    ap.add_argument("--duration", type=float, default=0.06, help="record length (s)")
+    ap.add_argument("--duration", type=float, default=0.12, help="record length (s)")
     ap.add_argument("--dt-fraction", type=float, default=None,
                     help="engine timestep / Rayleigh time (default the engine's 0.15)")
     ap.add_argument("--drive", default="step", choices=("step", "pulse"))
@@ -64,7 +64,7 @@ def main(argv=None):
 
     runs = [None] + [float(x) for x in a.amplitudes]
     for k, frac in enumerate(runs):
-        kw = {} if frac is None else {"accel_fraction": frac, "overlap_fraction": np.inf}
+        kw = {} if frac is None else {"accel_fraction": frac, "overlap_fraction": 1.0}
         t = time.perf_counter()
         m_td, info = time_domain_effective_mass(st, FREQ, relax=False, reference=(k == 0),
                                                 duration=a.duration, drive=a.drive,

@@ -50,9 +50,13 @@ def test_time_domain_matches_linear_response_small_box():
 
 @pytest.mark.slow
 def test_time_domain_matches_linear_response_box():
-    """200 grains, E = 41.1 GPa (main resonance ≈ 4.5 kHz, inside the band), 0.5–10 kHz."""
+    """200 grains, E = 41.1 GPa (main resonance ≈ 5 kHz, inside the band), 0.5–10 kHz.
+
+    ≈ 6 min: ≈ 0.2 s of damped settling (2.7e6 steps) and a 0.12 s record (1.4e6 steps), long
+    enough for a narrow mode at 1.5 kHz to ring down (60 ms leaves 3 % there).
+    """
     f = np.array([500.0, 700, 1000, 1500, 2000, 3000, 4000, 5000, 6000, 7000, 8500, 10000])
-    m_td, ref, info = _compare(200, 41.1e9, f, 0.06)
+    m_td, ref, info = _compare(200, 41.1e9, f, 0.12)
     err = np.abs(m_td - ref) / np.abs(ref)
     print("\n" + "\n".join(f"{a:7.0f} Hz: M/M0 {m / info['packing'].total_mass:.4f}, rel err "
                            f"{e:.2e}" for a, m, e in zip(f, m_td, err, strict=True)))
