@@ -2,11 +2,13 @@
 
 Usage::
 
-    python benchmarks/bench_response.py [--data settled_n20k.data] [--n-freq 1000]
-        [--f-lo 2000] [--f-hi 4000] [--n-ref 4] [--moments 40] [--damping local] [--tol 1e-9]
-        [--time-domain] [--skip-rom]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/bench_response.py [--packing cup:10000]
+        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 12] [--moments 40]
+        [--damping local] [--tol 1e-7]
 
-Builds the linearised equations of the LAMMPS packing (Eqs. `EoM2`, `EoM3`), then
+`--packing` is ``cup:N`` (our engine's cup of N grains, seed 0, poured once and cached: about
+25 min for 10 000 grains) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
+contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then
 
 - ROM: the greedy rational Krylov model over `n-freq` log-spaced frequencies (build time,
   number of shifts = sparse factorisations, basis size, evaluation time of all frequencies);
@@ -29,8 +31,6 @@ import numpy as np
 from simulators.dem import read_lammps_data
 from simulators.dem.response import linear_response
 
-BENCH = Path(__file__).resolve().parents[2] / "shared" / "bench" / "lammps"
-
 
 def _clock():
     return time.perf_counter(), time.process_time()
@@ -43,59 +43,35 @@ def _since(t):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", default=str(BENCH / "settled_n20k.data"))
+    ap.add_argument("--packing", default="cup:10000",
+                    help="cup:N (engine-prepared cup) or a LAMMPS data file")
     ap.add_argument("--n-freq", type=int, default=1000)
-    ap.add_argument("--f-lo", type=float, default=2000.0)
-    ap.add_argument("--f-hi", type=float, default=4000.0)
-    ap.add_argument("--n-ref", type=int, default=4)
+    ap.add_argument("--f-lo", type=float, default=100.0)
+    ap.add_argument("--f-hi", type=float, default=10000.0)
+    ap.add_argument("--n-ref", type=int, default=12)
     ap.add_argument("--damping", default="local")
-    ap.add_argument("--tol", type=float, default=1e-9)
+    ap.add_argument("--tol", type=float, default=1e-7)
     ap.add_argument("--moments", type=int, default=40, help="Arnoldi steps per shift")
-    ap.add_argument("--time-domain", action="store_true",
-                    help="also: the time-domain engine's pulse response vs linear response on "
-                         "a prepared 600-grain frictionless box")
-    ap.add_argument("--skip-rom", action="store_true", help="only the time-domain check")
     a = ap.parse_args(argv)
-    if not a.skip_rom:
-        _rom_vs_direct(a)
-    if a.time_domain:
-        _time_domain()
+    _rom_vs_direct(a)
     return 0
-
-
-def _time_domain(n=600, friction=0.0, beta=0.2, duration=4e-3):
-    from simulators.dem import box_scene, prepare
-    from simulators.dem.response import time_domain_effective_mass
-
-    pk = prepare(box_scene(n, friction=friction))
-    f = np.array([500.0, 1000, 2000, 3000, 5000, 7000, 10000])
-    t = _clock()
-    m_td, info = time_domain_effective_mass(pk, f, beta=beta, duration=duration,
-                                            settle_steps=240000)
-    tw, tc = _since(t)
-    t = _clock()
-    ref = linear_response(info["packing"], beta=beta).direct(2 * np.pi * f)["total"]
-    lw, lc = _since(t)
-    M0 = pk.total_mass
-    print()
-    print(f"time domain vs linear response: box of {n} grains, mu = {friction}, beta = {beta}; "
-          f"pulse amplitude {info['amplitude']:.2e} m, {info['steps']} steps of "
-          f"{info['dt']:.2e} s (x2 runs): {tw:.0f} s (cpu {tc:.0f} s); direct {lw:.1f} s")
-    print(f"{'f (Hz)':>8s} {'M/M0 time domain':>22s} {'M/M0 linear':>22s} {'rel err':>9s}")
-    for fi, a, b in zip(f, m_td / M0, ref / M0, strict=True):
-        print(f"{fi:8.0f} {a.real:10.4f}{a.imag:+10.4f}i {b.real:10.4f}{b.imag:+10.4f}i "
-              f"{abs(a - b) / abs(b):9.2e}")
-    print(f"max relative error 0.5-10 kHz: {np.max(np.abs(m_td - ref) / np.abs(ref)):.2e}")
 
 
 def _rom_vs_direct(a):
 
     t = _clock()
-    pk = read_lammps_data(a.data)
+    if a.packing.startswith("cup:"):
+        from simulators.dem import cup_scene, prepare
+
+        pk = prepare(cup_scene(int(a.packing[4:]), seed=0))
+        name = f"engine cup, {pk.provenance.get('protocol')}"
+    else:
+        pk = read_lammps_data(a.packing)
+        name = Path(a.packing).name
     sysm = linear_response(pk, damping=a.damping)
     sysm._ordering()
     tw, tc = _since(t)
-    print(f"packing {Path(a.data).name}: {pk.n_particles} grains, {len(pk.contacts)} pair and "
+    print(f"packing {name}: {pk.n_particles} grains, {len(pk.contacts)} pair and "
           f"{len(pk.wall_contacts)} wall contacts, {len(sysm.rattlers)} rattlers; "
           f"{sysm.n_dof} DOF, nnz(K) {sysm.K0.nnz}; assembly {tw:.1f} s (cpu {tc:.1f} s)")
     f = np.geomspace(a.f_lo, a.f_hi, a.n_freq)

@@ -28,7 +28,7 @@ EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ABORTED, EXIT_FILE = 0, 1, 2, 3, 4
 STATUS_EXIT = {"complete": EXIT_OK, "failed": EXIT_FAILED, "aborted": EXIT_ABORTED,
                "running": EXIT_FAILED}
 
-SCENES = ("empty", "liquid", "viscous", "granular")
+SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
 
 
 class UsageError(Exception):
@@ -103,7 +103,10 @@ def build_parser():
                                     "sweep, bar scans, ring-downs, prediction vs measurement")
     p.add_argument("--out", default="demo-out", help="output folder (HDF5 files, PNG plots)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scene", choices=("granular",), default="granular")
+    p.add_argument("--scene", choices=("granular", "granular-dem"), default="granular",
+                   help="granular: the analytic column; granular-dem: the DEM packing (the "
+                        "first run prepares it, ~10 min, and builds its reduced model, ~4 min; "
+                        "both are cached)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
@@ -230,6 +233,7 @@ def _station(args):
     if args.generator:
         return Station.visa(args.generator, args.acquisition, args.visa_library,
                             operator=_prompt_operator)
+    _dem_log(args.scene)
     return Station.virtual(args.scene, args.seed)
 
 
@@ -348,6 +352,19 @@ def _print_results(procedure, res, echo=print):
         echo(f"  warning: {text}")
 
 
+def _dem_log(scene):
+    """Show the DEM medium's long one-off steps (packing, reduced model) on stderr."""
+    if scene == "granular-dem":
+        import logging
+
+        log = logging.getLogger("simulators.dem")
+        if not log.handlers:
+            h = logging.StreamHandler()
+            h.setFormatter(logging.Formatter("  [dem] %(message)s"))
+            log.addHandler(h)
+        log.setLevel(logging.INFO)
+
+
 def cmd_demo(args):
     from shaker_daq.demo import run_demo
 
@@ -362,6 +379,7 @@ def cmd_demo(args):
     def echo(*a):  # flushed: stage lines keep their order beside stderr in a piped log
         print(*a, flush=True)
 
+    _dem_log(args.scene)
     run_demo(args.out, seed=args.seed, scene=args.scene, progress=not args.no_progress,
              echo=echo)
     return EXIT_OK

@@ -31,14 +31,16 @@ Rattlers and floppy modes: grains with no contact are taken out of the matrices 
 closed form (m b/(b − iωm), b their drag coefficient); rotations that no contact couples are
 dropped (frictionless packings); every remaining grain feels the Stokes drag of air moving with
 the cup (6πηr, 8πηr³ with η = 1.8e-5 Pa s), which makes A(ω) non-singular at every real ω ≠ 0
-and leaves the ω → 0 limit exactly M₀. Contacts at the Coulomb limit slide (no tangential
-stiffness or damping) unless ``sliding="stick"``.
+and leaves the ω → 0 limit exactly M₀. Contacts at the Coulomb limit stick (small-amplitude
+acoustics: Mindlin–Deresiewicz) unless ``sliding="slip"``, which drops their tangential
+stiffness and damping.
 
 Not linearised (known differences from the time-domain engine): the engine's rolling resistance
 (a Coulomb-capped torque), the change of a stuck Mindlin force k_t(δ) ξ₀ with the overlap
 (normal–tangential coupling of relative size F_t/(3F_n) ≤ μ/3) and the rotation of ξ₀ with the
 contact normal. Frictionless packings have none of these, so the time-domain check
-(`time_domain_effective_mass`) uses one.
+(`simulators.dem.time_domain`) uses one, with ``air=False, geometric=True`` to match the engine
+(which has no air drag and does have the static forces' geometric stiffness).
 """
 
 from __future__ import annotations
@@ -174,9 +176,14 @@ class ResponseParams:
         and floppy modes).
     relaxation_time, relaxation_strength : float
         Eq. `relaxtime`: K(ω) = K⁰ [1 + s (−iωτ)/(1 − iωτ)] on every contact (K^∞ = (1 + s) K⁰).
-    sliding : {"slip", "stick"}
-        Contacts flagged at the Coulomb limit lose their tangential stiffness and damping
-        ("slip") or keep them ("stick").
+    sliding : {"stick", "slip"}
+        Contacts flagged at the Coulomb limit keep their Mindlin stiffness and damping
+        ("stick", the default) or lose them ("slip"). A contact at the limit sticks on load
+        reversal (Mindlin–Deresiewicz: the incremental stiffness on unloading is k_t), so
+        under a steady small oscillation it slides at most for the first quarter cycle and
+        then sticks — as in the time-domain engine, whose capped spring unloads elastically.
+        "slip" is the bound for contacts that keep sliding; it leaves soft, lightly damped
+        modes (on the 5 000-grain cup, 8 % of the pair contacts: sharp peaks in M₂ from 40 Hz).
     geometric : bool
         Add the geometric stiffness of the static normal forces, −(F_n/ℓ)(I − n n) on the
         centre–centre displacement of every pair (ℓ the centre distance).
@@ -193,7 +200,7 @@ class ResponseParams:
     air_viscosity: float = AIR_VISCOSITY
     relaxation_time: float = 0.0
     relaxation_strength: float = 0.0
-    sliding: str = "slip"
+    sliding: str = "stick"
     geometric: bool = False
     direction: tuple = (0.0, 0.0, 1.0)
 
@@ -486,47 +493,26 @@ class LinearResponse:
         return _PermutedLU(lu, perm)
 
     def _ordering(self):
-        """DOF permutation: grains in nested-dissection order (coordinate bisection).
+        """DOF permutation: grains in nested-dissection order of the contact graph.
 
-        SuperLU's own orderings fill 3-D contact networks badly (COLAMD: minutes for 5 000
-        grains); recursive bisection along the longest axis with the grains that touch across
-        the cut ordered last gives ≈ 1 s for the same matrix.
+        METIS (pymetis) when installed, else recursive coordinate bisection with the grains
+        that touch across each cut ordered last. SuperLU's own orderings fill 3-D contact
+        networks badly; on the 5 000-grain cup (30 k DOF) METIS gives 11.8 M factor entries and
+        1.9 s, bisection 22 M and 4.7 s, MMD on AᵀA + A 16 M and 4.3 s (one thread).
         """
         if getattr(self, "_perm", None) is not None:
             return self._perm
         pk = self.packing
         n = pk.n_particles
-        pos = pk.positions
         pairs = pk.contacts.pairs
         G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
         G = (G + G.T).tocsr()
-        stack = [(np.flatnonzero(np.isin(np.arange(n), self.active // 6)), 0)]
-        out = []
-        # iterative post-order: (subset, state)
-        while stack:
-            S, state = stack.pop()
-            if state == 1:          # a separator, emitted after both halves
-                out.append(S)
-                continue
-            if len(S) <= 64:
-                out.append(S)
-                continue
-            P = pos[S]
-            ax = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
-            o = np.argsort(P[:, ax], kind="stable")
-            h = len(S) // 2
-            left, right = S[o[:h]], S[o[h:]]
-            in_right = np.zeros(n, bool)
-            in_right[right] = True
-            sub = G[left]
-            touches = np.zeros(len(left), bool)
-            rows = np.repeat(np.arange(len(left)), np.diff(sub.indptr))
-            touches[np.unique(rows[in_right[sub.indices]])] = True
-            sep, left = left[touches], left[~touches]
-            stack.append((sep, 1))
-            stack.append((right, 0))
-            stack.append((left, 0))
-        order = np.concatenate(out) if out else np.zeros(0, int)
+        G.sum_duplicates()
+        grains = np.unique(self.active // 6)
+        try:
+            order = _metis_order(G, grains)
+        except ImportError:
+            order = _bisection_order(G, pk.positions, grains)
         rank = np.full(n, n, int)
         rank[order] = np.arange(len(order))
         self._perm = np.lexsort((self.active, rank[self.active // 6]))
@@ -570,7 +556,7 @@ class LinearResponse:
         return float(np.sqrt(np.median(d[ok] / mm[ok]))) if ok.any() else 1.0
 
     # ------------------------------------------------------------ reduced model
-    def rom(self, omega, *, tol=ROM_TOL, max_shifts=24, moments=6, split=False, verbose=False):
+    def rom(self, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, split=False, verbose=False):
         """A rational Krylov reduced model valid over `omega` (cached; see `ReducedModel`)."""
         om = np.atleast_1d(np.asarray(omega, complex)).ravel()
         lo, hi = float(np.min(om.real)), float(np.max(om.real))
@@ -581,6 +567,46 @@ class LinearResponse:
                                split=split, verbose=verbose)
         self._roms.append(r)
         return r
+
+
+def _metis_order(G, grains):
+    """METIS nested dissection of the contact graph restricted to `grains`."""
+    import pymetis
+
+    sub = G[grains][:, grains].tocsr()
+    sub.setdiag(0)
+    sub.eliminate_zeros()
+    adj = pymetis.CSRAdjacency(sub.indptr.astype(np.int32), sub.indices.astype(np.int32))
+    perm, _ = pymetis.nested_dissection(adj)
+    return grains[np.asarray(perm, int)]
+
+
+def _bisection_order(G, pos, grains):
+    """Recursive bisection along the longest axis; grains touching across a cut go last."""
+    n = G.shape[0]
+    stack = [(grains, 0)]
+    out = []
+    while stack:                # iterative post-order: (subset, state)
+        S, state = stack.pop()
+        if state == 1 or len(S) <= 64:      # a separator (after both halves), or a leaf
+            out.append(S)
+            continue
+        P = pos[S]
+        ax = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
+        o = np.argsort(P[:, ax], kind="stable")
+        h = len(S) // 2
+        left, right = S[o[:h]], S[o[h:]]
+        in_right = np.zeros(n, bool)
+        in_right[right] = True
+        sub = G[left]
+        touches = np.zeros(len(left), bool)
+        rows = np.repeat(np.arange(len(left)), np.diff(sub.indptr))
+        touches[np.unique(rows[in_right[sub.indices]])] = True
+        sep, left = left[touches], left[~touches]
+        stack.append((sep, 1))
+        stack.append((right, 0))
+        stack.append((left, 0))
+    return np.concatenate(out) if out else np.zeros(0, int)
 
 
 class _PermutedLU:
@@ -676,6 +702,7 @@ class ReducedModel:
         for k in cls._ARRAYS:
             setattr(rom, k, np.asarray(arrays[k]) if k in arrays else None)
         rom._modal = None
+        rom._W = None
         return rom
 
     def _project(self):
@@ -689,6 +716,7 @@ class ReducedModel:
         self.oKr = s.outK @ V
         self.oCr = s.outC @ V
         self._modal = None
+        self._W = None
 
     @property
     def size(self):
@@ -748,13 +776,15 @@ class ReducedModel:
         p = self.system.params
         r = self.size
         om = np.ravel(np.asarray(omega, complex))
-        if modal:
+        if modal:       # M̃_g = Σ_n ℓ_g·x_n c_n / (s − λ_n): the outputs of each mode first
             lam, X, coef = self._linearise()
+            if getattr(self, "_W", None) is None or self._W.shape[0] != lam.size:
+                W = X[:r].T @ self.oKr.T + X[r:2 * r].T @ self.oCr.T   # (nstates, ngroups)
+                if p.relax:
+                    W = W + p.relaxation_strength * (X[2 * r:].T @ self.oKr.T)
+                self._W = coef[:, None] * W
             sv = -1j * om
-            G = coef[None, :] / (sv[:, None] - lam[None, :])       # (nω, nstates)
-            Z = G @ X.T                                             # states per ω
-            y, yd = Z[:, :r], Z[:, r:2 * r]
-            w = Z[:, 2 * r:] if p.relax else None
+            return (1.0 / (sv[:, None] - lam[None, :])) @ self._W
         else:
             y = self._solve_reduced(om)
             yd = -1j * om[:, None] * y
@@ -768,8 +798,8 @@ class ReducedModel:
         """M̃ by group ("total", wall kinds, "drag") at `omega` (array, complex allowed)."""
         s = self.system
         om = np.atleast_1d(np.asarray(omega, complex))
-        if modal is None:
-            modal = om.size > 40
+        if modal is None:   # pole–residue form once the modes exist (O(r) per ω after that)
+            modal = om.size > 40 or self._modal is not None
         out = self._outputs_from_states(om, modal)
         res = {g: out[:, k].reshape(om.shape) for k, g in enumerate(s.groups)}
         res["drag"] = res["drag"] + s._rattlers(om)
@@ -791,15 +821,16 @@ class ReducedModel:
 
     # construction ----------------------------------------------------------------
     @classmethod
-    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=24, moments=6, split=False,
+    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, split=False,
               verbose=False):
-        """Greedy rational Krylov: add moments of A⁻¹b (and A⁻¹c_g) at the worst point.
+        """Greedy rational Krylov: add Arnoldi vectors of A⁻¹b (and A⁻¹c_g) at the worst points.
 
         `omega` are the frequencies the model must serve (the candidate set; complex allowed).
-        The first shifts sit at 1/4 and 3/4 of the band; each further shift at the candidate
-        where the model changed most when the previous shifts were added (two at a time, the
-        second well apart, while far from converged); the loop stops when
-        that change is below `tol` relative to max |M̃| (the estimate reported).
+        The first four shifts are log-spaced over the band; each later pass adds the candidate
+        where the model changed most when the previous shifts were added and, while far from
+        converged, the worst one well apart from it; the loop stops when that change is below
+        `tol` relative to max |M̃| (the estimate reported) or after `max_shifts` shifts.
+        Each shift costs one sparse LU and `moments` solves with it.
         """
         t0 = time.perf_counter()
         om = np.unique(np.asarray(omega, complex).ravel())
@@ -807,35 +838,29 @@ class ReducedModel:
         if om.size == 0:
             raise ValueError("`omega` must contain a non-zero frequency for a reduced model")
         lo, hi = float(om.real.min()), float(om.real.max())
-        if om.size > 4000:
-            cand = om[np.linspace(0, om.size - 1, 4000).astype(int)]
-        else:
-            cand = om
+        cand = om[np.linspace(0, om.size - 1, 4000).astype(int)] if om.size > 4000 else om
         s = system
         V = (s.one / np.linalg.norm(s.one))[:, None]
-        order = np.argsort(cand.real)
-        first = [cand[order[len(order) // 4]], cand[order[(3 * len(order)) // 4]]]
-        if first[0] == first[1]:
-            first = first[:1]
+        order = np.argsort(np.abs(cand.real))
+        nfirst = min(4, cand.size)
+        planned = list(dict.fromkeys(
+            cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst)))
+        queue, later = planned[0::2], planned[1::2]    # two passes: the second gives a change
         shifts, history = [], []
         prev = None
         est = np.inf
         rom = None
-        queue = list(first)
         mask_near = np.zeros(cand.size, bool)
-        while len(shifts) < max_shifts:
-            sh = queue.pop(0) if queue else None
-            if sh is None:
-                break
-            if s.params.relax:
-                X = cls._moments(s, sh, moments, split)
-            else:
-                X = cls._arnoldi(s, sh, moments, split)
-            V = _orth_extend(V, np.hstack([X.real, X.imag]))
-            shifts.append(sh)
-            mask_near |= np.isclose(cand, sh, rtol=1e-12, atol=0)
-            if queue and prev is not None and len(shifts) < max_shifts:
-                continue                       # evaluate once per batch of shifts
+        while queue and len(shifts) < max_shifts:
+            while queue and len(shifts) < max_shifts:      # one pass: its batch of shifts
+                sh = queue.pop(0)
+                if s.params.relax:
+                    X = cls._moments(s, sh, moments, split)
+                else:
+                    X = cls._arnoldi(s, sh, moments, split)
+                V = _orth_extend(V, np.hstack([X.real, X.imag]))
+                shifts.append(sh)
+                mask_near |= np.isclose(cand, sh, rtol=1e-12, atol=0)
             rom = cls(s, V, list(shifts), lo, hi, tol)
             cur = rom._outputs_from_states(cand, modal=True)
             if prev is not None:
@@ -847,19 +872,24 @@ class ReducedModel:
                 est = float(diff.max())
                 history.append((len(shifts), V.shape[1], est))
                 if verbose:
-                    print(f"  shift {len(shifts)}: basis {V.shape[1]}, change {est:.2e}")
+                    print(f"  shift {len(shifts)}: basis {V.shape[1]}, change {est:.2e}, "
+                          f"{time.perf_counter() - t0:.0f} s", flush=True)
                 if est < tol:
                     break
-                if not queue:
-                    # the worst point, and (while far from converged) the worst one well apart
-                    d = np.where(mask_near, -1, diff)
-                    k1 = int(np.argmax(d))
-                    queue.append(cand[k1])
-                    if est > 1e3 * tol:
-                        far = np.abs(np.log(np.abs(cand.real) / abs(cand[k1].real))) > 0.15
-                        d2 = np.where(far, d, -1)
-                        if d2.max() > 1e-2 * d[k1]:
-                            queue.append(cand[int(np.argmax(d2))])
+            if prev is None and later:
+                queue, later, prev = later, [], cur
+                continue
+            if prev is None:
+                diff = np.ones(cand.size)
+            # the worst point, and (while far from converged) the worst one well apart
+            d = np.where(mask_near, -1, diff)
+            k1 = int(np.argmax(d))
+            queue.append(cand[k1])
+            if est > 1e3 * tol:
+                far = np.abs(np.log(np.abs(cand.real) / abs(cand[k1].real))) > 0.15
+                d2 = np.where(far, d, -1)
+                if d2.max() > 1e-2 * d[k1]:
+                    queue.append(cand[int(np.argmax(d2))])
             prev = cur
         rom.estimate = est
         rom.history = history
@@ -875,7 +905,9 @@ class ReducedModel:
         s E z = 𝒜 z + (0, b). Each step applies (𝒜 − σE)⁻¹E, which costs one solve with
         A(σ) = K + σB + σ²M: w₁ = −A(σ)⁻¹[M z₂ + (B + σM) z₁], w₂ = z₁ + σ w₁. The Arnoldi
         vectors are orthonormal in the 2n-space (well conditioned for many steps, unlike raw
-        Taylor moments); both halves of each enter the real basis V.
+        Taylor moments). Only the displacement halves z₁ enter the real basis V: they span the
+        second-order Krylov space, and the velocity halves add little for twice the size
+        (measured on the 1 000-grain cup: the same error with 13 % fewer columns).
         """
         lu = s.factor(sh)
         sig = -1j * complex(sh)
@@ -902,9 +934,7 @@ class ReducedModel:
                 if nw < 1e-13:
                     break
                 Z.append(w / nw)
-            for z in Z:
-                cols.append(z[:s.n_dof])
-                cols.append(z[s.n_dof:])
+            cols.extend(z[:s.n_dof] for z in Z)
         return np.array(cols).T
 
     @staticmethod
@@ -1026,91 +1056,3 @@ def effective_mass(packing, omega, *, damping="local", split=False, method="auto
     for kind in ("bottom", "side"):
         res.setdefault(kind, np.zeros(om.shape, complex))
     return res
-
-
-# ---------------------------------------------------------------- time-domain check
-def time_domain_effective_mass(packing, freq_hz, *, beta=0.2, amplitude=None, duration=4e-3,
-                               f_max=12e3, chunk=10, settle_steps=0, settle_drag=3e4):
-    """M̃(ω) of `packing` from the time-domain engine: a small Gaussian pulse of the cup.
-
-    The cup (every wall) is moved vertically by W(t) = A exp(−((t − t₀)/σ)²), σ = 1/(2π f_max),
-    t₀ = 4σ, in two otherwise identical runs of `simulators.dem.engine.Simulation` (with and
-    without the motion, so that any residual motion of the packing cancels); M̃ = F̂/Â with F
-    the force of the walls on the grains and a = Ẅ, both transformed as ∫ x e^(+iωt) dt
-    (the e^(−iωt) convention). Damping: contact damping η_n = β √(m* k_n), η_t = η_n, as in
-    `effective_mass(..., beta=beta)`. A defaults to 5 % of the smallest static overlap, so no
-    contact opens or slides.
-
-    With ``settle_steps`` > 0 the packing is first re-equilibrated in the engine (contact
-    damping plus a strong global drag `settle_drag`) and that static state is used; it is
-    returned as ``info["packing"]`` so that the linear response is taken about the same state.
-
-    Returns (M̃ at `freq_hz`, info dict with the run's time step, steps, amplitude, packing).
-
-    Status: over 0.1 ms (4 000 steps) the force difference has the linear size (3e-8 N for
-    A = 1e-13 m at 5 kHz on the 600-grain box, M₀ω²A = 1.6e-8 N); over the 4 ms needed for
-    0.5 kHz it is swamped (10⁴–10⁵ × M₀a, falling as 1/ω²: a step in the static force) —
-    the pulse triggers an irreversible rearrangement of the barely static packing. The 2 %
-    agreement is not reached yet.
-    """
-    from simulators.dem.engine import Simulation
-
-    walls = packing.geometry.get("walls")
-    if not walls:
-        raise ValueError("`packing.geometry` has no 'walls' to rebuild the simulation from")
-    if settle_steps > 0:
-        # rattlers left in the cage keep bouncing; their chaotic collisions would swamp the
-        # tiny pulse response, so they are taken out before re-equilibrating
-        keep = np.zeros(packing.n_particles, bool)
-        keep[packing.contacts.pairs.ravel()] = True
-        keep[packing.wall_contacts.particle] = True
-        sim = Simulation(packing.positions[keep], packing.radii[keep], packing.material,
-                         packing.wall_material, walls, gravity=packing.gravity,
-                         damping={"ratio": max(beta, 0.5)}, global_damping=settle_drag)
-        sim.run(int(settle_steps))
-        packing = sim.to_packing(geometry=packing.geometry,
-                                 provenance={**packing.provenance, "resettled": int(settle_steps)})
-    dmin = min(packing.contacts.overlaps.min(initial=np.inf),
-               packing.wall_contacts.overlaps.min(initial=np.inf))
-    A = 0.05 * dmin if amplitude is None else float(amplitude)
-    sig = 1.0 / (2 * np.pi * f_max)
-    t0 = 4 * sig
-
-    def motion(t):
-        t = np.asarray(t, float)
-        g = np.exp(-(((t - t0) / sig) ** 2))
-        off = np.zeros((t.size, 3))
-        vel = np.zeros((t.size, 3))
-        off[:, 2] = A * g
-        vel[:, 2] = A * g * (-2 * (t - t0) / sig**2)
-        return off, vel
-
-    def accel(t):
-        g = np.exp(-(((t - t0) / sig) ** 2))
-        return A * g * (4 * (t - t0) ** 2 / sig**4 - 2 / sig**2)
-
-    def run(with_motion):
-        sim = Simulation(packing.positions, packing.radii, packing.material,
-                         packing.wall_material, walls, gravity=packing.gravity,
-                         damping={"ratio": beta}, tangential_damping=1.0)
-        nsteps = int(round(duration / sim.dt))
-        ts, fs = [], []
-
-        def rec(s):
-            ts.append(s.time)
-            fs.append(-sum(v[2] for v in s.wall_force(by="wall").values()))
-            return False
-
-        sim.run(nsteps, motion=motion if with_motion else None, chunk=chunk, callback=rec)
-        return np.array(ts), np.array(fs), sim.dt, nsteps
-
-    t1, f1, dt, nsteps = run(True)
-    t2, f2, _, _ = run(False)
-    dF = f1 - f2
-    w = 2 * np.pi * np.asarray(freq_hz, float)
-    ph = np.exp(1j * np.outer(w, t1))
-    step = t1[1] - t1[0]
-    Fh = ph @ dF * step
-    Ah = ph @ accel(t1) * step
-    return Fh / Ah, {"dt": dt, "steps": nsteps, "amplitude": A, "samples": len(t1),
-                     "packing": packing}

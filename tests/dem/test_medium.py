@@ -15,7 +15,8 @@ def packing():
 
 def test_medium_interface_matches_direct(packing, tmp_path, monkeypatch):
     monkeypatch.setenv("SHAKER_DAQ_CACHE", str(tmp_path))
-    med = DEMMedium(packing, band_hz=(500.0, 40000.0), beta=0.1, n_candidates=120)
+    med = DEMMedium(packing, band_hz=(500.0, 40000.0), beta=0.1, n_candidates=120,
+                    rom_tol=1e-8)
     assert med.static_mass == pytest.approx(packing.total_mass, rel=1e-15)
     assert isinstance(med.name, str) and med.name
     w = 2 * np.pi * np.array([700.0, 3100.0, 12000.0, 35000.0])
@@ -29,16 +30,22 @@ def test_medium_interface_matches_direct(packing, tmp_path, monkeypatch):
     zref = linear_response(packing, beta=0.1).direct([z])["total"][0]
     assert abs(mz - zref) < 1e-6 * abs(zref)
     assert abs(med.effective_mass(-np.conj(z)) - np.conj(mz)) < 1e-12 * abs(mz)
-    # outside the band: direct solve
-    out = med.effective_mass(2 * np.pi * 100.0)
-    assert abs(out - linear_response(packing, beta=0.1).direct([2 * np.pi * 100.0])["total"][0]) \
-        < 1e-9 * abs(out)
+    # below the band, down to 0 Hz, the model (exact at ω = 0) and above the axis (the
+    # ring-down contour); above the band a direct solve
+    low = [2 * np.pi * 100.0, 2 * np.pi * 3.0, 2 * np.pi * (2000.0 + 40.0j)]
+    np.testing.assert_allclose(med.effective_mass(low),
+                               linear_response(packing, beta=0.1).direct(low)["total"], rtol=1e-6)
+    assert med.effective_mass(0.0) == pytest.approx(packing.total_mass, rel=1e-12)
+    hi = 2 * np.pi * 60000.0
+    out = med.effective_mass(hi)
+    assert abs(out - linear_response(packing, beta=0.1).direct([hi])["total"][0]) < 1e-9 * abs(out)
     sp = med.split(w)
     np.testing.assert_allclose(sp["bottom"] + sp["side"] + sp["drag"], sp["total"], rtol=1e-9)
     np.testing.assert_allclose(sp["bottom"], ref["bottom"], rtol=1e-5, atol=1e-6 * abs(ref["total"]).max())
     # a second medium finds the reduced model on disk
     assert list(tmp_path.glob("dem/rom_*.npz"))
-    med2 = DEMMedium(packing, band_hz=(500.0, 40000.0), beta=0.1, n_candidates=120)
+    med2 = DEMMedium(packing, band_hz=(500.0, 40000.0), beta=0.1, n_candidates=120,
+                     rom_tol=1e-8)
     np.testing.assert_allclose(med2.effective_mass(w), got, rtol=1e-12)
     assert med2.rom.V is None
 

@@ -2,9 +2,9 @@
 
 All slow (preparing a packing takes minutes the first time; `prepare` caches it). Expected
 values come from the paper (Fig. `simulations`: about one half of M₁ on the side walls with
-μ = 0.5, almost all on the bottom with μ = 0; Fig. `viscosity`: tails), from Eq. `zero`, from
-direct sparse solves. (The time-domain comparison is `benchmarks/bench_response.py
---time-domain`; it does not reach 2 % yet, see `time_domain_effective_mass`.)
+μ = 0.5, almost all on the bottom with μ = 0), from Eq. `zero`, from direct sparse solves.
+The tails of Fig. `viscosity` are in test_tails.py, the time-domain check in
+test_time_domain.py.
 """
 
 from pathlib import Path
@@ -69,31 +69,6 @@ def test_acoustic_janssen_mu0(box0):
     print(f"\nmu=0: f_g = {fg:.0f} Hz; bottom share of M1 over 100-{0.8 * fg:.0f} Hz: min "
           f"{share.min():.4f}")
     assert share.min() > 0.85
-
-
-@pytest.mark.parametrize("damping,kw", [("local", {}), ("global", {"drag_rate": 2e4})])
-def test_tails(box05, damping, kw):
-    """Fig. `viscosity` and Eq. `hflim2`: M₂ ∝ ω^p above the main resonance (p printed with
-    its band), and with global damping M̃ → iΣB_w/ω far above every grain-scale mode."""
-    f = np.geomspace(2000, 1e6, 40)
-    sysm = linear_response(box05, damping=damping, **kw)
-    m = sysm.direct(2 * np.pi * f)["total"]
-    fg = f[int(np.argmax(m.imag))]
-    M0 = box05.total_mass
-    for lo, hi in ((1.5 * fg, 7 * fg), (7 * fg, 1e6)):
-        band = (f >= lo) & (f <= hi)
-        p = np.polyfit(np.log(f[band]), np.log(m.imag[band]), 1)[0]
-        print(f"\n{damping} damping {kw}: f_g = {fg:.0f} Hz, M2 ~ f^{p:.2f} over "
-              f"{f[band][0]:.0f}-{f[band][-1]:.0f} Hz")
-        if lo == 1.5 * fg:
-            p_low = p
-    assert np.all(m.imag > 0)
-    assert -0.75 < p_low < -0.25          # the f^(-1/2) tail just above f_g
-    if damping == "global":
-        w = 2 * np.pi * 1e8
-        mh = sysm.direct([w])["total"][0]
-        B = kw["drag_rate"] * M0 + np.sum(6 * np.pi * 1.8e-5 * box05.radii)
-        assert abs(w * mh.imag / B - 1) < 0.02     # Eq. hflim2
 
 
 def test_static_limit_prepared(box05):
