@@ -29,6 +29,7 @@ STATUS_EXIT = {"complete": EXIT_OK, "failed": EXIT_FAILED, "aborted": EXIT_ABORT
                "running": EXIT_FAILED}
 
 SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
+PANEL_SCENES = ("empty", "liquid", "viscous", "granular")  # the panel's own list
 
 
 class UsageError(Exception):
@@ -155,7 +156,7 @@ def build_parser():
                    help="TOML file of flag values")
 
     p = sub.add_parser("panel", help="Qt panel (needs the 'gui' extra)")
-    p.add_argument("--scene", choices=SCENES, default="granular")
+    p.add_argument("--scene", choices=PANEL_SCENES, default="granular")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--screenshot", metavar="FILE.png",
                    help="headless: run a short sweep, save a screenshot and exit")

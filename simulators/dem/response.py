@@ -705,13 +705,23 @@ class ReducedModel:
         rom._W = None
         return rom
 
-    def _project(self):
+    def _project(self, previous=None):
+        """Vᵀ(K, B, M, K_geo)V; with the model on the first columns of V (`previous`), only
+        the new blocks are computed (the matrices are symmetric): O(n r k), not O(n r²)."""
         s = self.system
         V = self.V
-        self.K0r = V.T @ (s.K0 @ V)
-        self.Br = V.T @ ((s.Bc + s.Bd) @ V)
-        self.Mr = V.T @ (s.M @ V)
-        self.Kgr = V.T @ (s.Kg @ V) if s.Kg is not None else None
+        r0 = previous.size if previous is not None else 0
+        Vn = V[:, r0:]
+        for name, A in (("K0r", s.K0), ("Br", s.Bc + s.Bd), ("Mr", s.M), ("Kgr", s.Kg)):
+            if A is None:
+                setattr(self, name, None)
+                continue
+            AVn = A @ Vn
+            new = Vn.T @ AVn
+            if r0:
+                off = V[:, :r0].T @ AVn
+                new = np.block([[getattr(previous, name), off], [off.T, new]])
+            setattr(self, name, new)
         self.br = V.T @ s.b
         self.oKr = s.outK @ V
         self.oCr = s.outC @ V
@@ -854,14 +864,17 @@ class ReducedModel:
         while queue and len(shifts) < max_shifts:
             while queue and len(shifts) < max_shifts:      # one pass: its batch of shifts
                 sh = queue.pop(0)
-                if s.params.relax:
-                    X = cls._moments(s, sh, moments, split)
+                if s.params.relax:      # raw Taylor moments: ill-conditioned beyond ~8
+                    X = cls._moments(s, sh, min(moments, 8), split)
                 else:
                     X = cls._arnoldi(s, sh, moments, split)
                 V = _orth_extend(V, np.hstack([X.real, X.imag]))
                 shifts.append(sh)
                 mask_near |= np.isclose(cand, sh, rtol=1e-12, atol=0)
-            rom = cls(s, V, list(shifts), lo, hi, tol)
+            last = rom
+            rom = cls(s, None, list(shifts), lo, hi, tol)
+            rom.V = V
+            rom._project(previous=last)
             cur = rom._outputs_from_states(cand, modal=True)
             if prev is not None:
                 scale = np.max(np.abs(cur.sum(axis=1))) + 1e-300
