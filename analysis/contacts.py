@@ -170,6 +170,17 @@ def hertz_force(overlap, e_star, r_star):
     return _out(4.0 / 3.0 * e * np.sqrt(r * d) * d)
 
 
+def hertz_energy(overlap, e_star, r_star):
+    """Hertz elastic energy (8/15)E*√(R*δ)δ², whose δ-derivative is `hertz_force`; 0 for δ ≤ 0."""
+    d = np.asarray(overlap, dtype=float)
+    if np.any(np.isnan(d)):
+        raise ValueError("`overlap` must not be NaN.")
+    e = _positive_array("e_star", e_star)
+    r = _positive_array("r_star", r_star)
+    d = np.maximum(d, 0.0)
+    return _out(8.0 / 15.0 * e * np.sqrt(r * d) * d * d)
+
+
 def hertz_tangent_stiffness(overlap, e_star, r_star):
     """Normal contact stiffness dF/dδ = 2E*√(R*δ); zero for δ ≤ 0."""
     d = np.asarray(overlap, dtype=float)

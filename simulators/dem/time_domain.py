@@ -72,6 +72,18 @@ __all__ = ["static_state", "time_domain_effective_mass"]
 
 
 # ---------------------------------------------------------------- the static state
+
+def _hertz(overlap, e_star, r_star):
+    """(force, tangent stiffness, energy) of Hertz contacts (`analysis.contacts`)."""
+    from analysis.contacts import hertz_energy, hertz_force, hertz_tangent_stiffness
+
+    if np.size(overlap) == 0:
+        z = np.zeros(0)
+        return z, z, z
+    args = (np.asarray(overlap, float), e_star, np.asarray(r_star, float))
+    return (np.atleast_1d(hertz_force(*args)), np.atleast_1d(hertz_tangent_stiffness(*args)),
+            np.atleast_1d(hertz_energy(*args)))
+
 class _Energy:
     """Potential energy, forces and Hessian of frictionless Hertz spheres with gravity and walls.
 
@@ -130,15 +142,13 @@ class _Energy:
         p, d, dist, ov = self.pairs(x)
         i, j = p[:, 0], p[:, 1]
         Rs = self.r[i] * self.r[j] / (self.r[i] + self.r[j])
-        a = np.sqrt(Rs * ov)
-        F = 4.0 / 3.0 * self.Es * a * ov
-        energy += float(np.sum(8.0 / 15.0 * self.Es * a * ov * ov))
+        F, kn, e_pair = _hertz(ov, self.Es, Rs)
+        energy += float(np.sum(e_pair))
         nrm = d / dist[:, None]
         np.add.at(f, j, F[:, None] * nrm)
         np.add.at(f, i, -F[:, None] * nrm)
         kmin = np.inf
         if hessian and len(p):
-            kn = 2.0 * self.Es * a
             kmin = min(kmin, float(kn.min()))
             nn = nrm[:, :, None] * nrm[:, None, :]
             blk = kn[:, None, None] * nn - (F / dist)[:, None, None] * (np.eye(3) - nn)
@@ -150,13 +160,11 @@ class _Energy:
                 vals.append((s * blk).ravel())
         nwc = 0
         for hit, wn, ovw, rho in self.walls_of(x):
-            a = np.sqrt(self.r[hit] * ovw)
-            Fw = 4.0 / 3.0 * self.Esw * a * ovw
-            energy += float(np.sum(8.0 / 15.0 * self.Esw * a * ovw * ovw))
+            Fw, kn, e_wall = _hertz(ovw, self.Esw, self.r[hit])
+            energy += float(np.sum(e_wall))
             np.add.at(f, hit, Fw[:, None] * wn)
             nwc += len(hit)
             if hessian and len(hit):
-                kn = 2.0 * self.Esw * a
                 kmin = min(kmin, float(kn.min()))
                 nn = wn[:, :, None] * wn[:, None, :]
                 blk = kn[:, None, None] * nn

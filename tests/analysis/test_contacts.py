@@ -62,6 +62,10 @@ def test_hertz_law_consistency():
     young, nu = 2 * e * (1 - 0.25**2), 0.25  # same-material pair → E* = e
     k = C.hertz_normal_stiffness(F, r, young, nu)
     np.testing.assert_allclose(k, C.hertz_tangent_stiffness(d, e, r), rtol=1e-13)
+    # the energy's derivative is the force (the static_state Newton solve minimises it)
+    numE = (C.hertz_energy(d + h, e, r) - C.hertz_energy(d - h, e, r)) / (2 * h)
+    np.testing.assert_allclose(numE, F, rtol=1e-8)
+    assert C.hertz_energy(-1e-9, e, r) == 0.0
     assert C.hertz_force(-1e-9, e, r) == 0.0
     assert C.hertz_tangent_stiffness(-1e-9, e, r) == 0.0
     assert C.mindlin_stiffness(1e-8, 1e10, r) == pytest.approx(8e10 * math.sqrt(r * 1e-8))
