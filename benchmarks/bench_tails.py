@@ -41,9 +41,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
-import scipy.sparse.linalg as spla  # noqa: E402
 
-from analysis.contacts import effective_radius, effective_young, hertz_tangent_stiffness  # noqa: E402
+from simulators.dem.diagnostics import contact_scales, top_mode_hz  # noqa: E402
 from simulators.dem.response import linear_response  # noqa: E402
 
 BETA_LOCAL = 10.0          # paper-like overdamped contacts (see the module docstring)
@@ -60,30 +59,6 @@ def packing(name):
     if name == "cup5000":
         return prepare(cup_scene(5000, seed=0))
     raise ValueError(name)
-
-
-def contact_scales(pk, beta):
-    """f_n, f_ev, f_x (Hz) of the grain–grain contacts (module docstring)."""
-    mat = pk.material
-    E = effective_young(mat["young"], mat["poisson"])
-    c = pk.contacts
-    i, j = c.pairs.T
-    kn = hertz_tangent_stiffness(c.overlaps, E, effective_radius(pk.radii[i], pk.radii[j]))
-    m = pk.masses
-    ms = m[i] * m[j] / (m[i] + m[j])
-    eta = beta * np.sqrt(ms * kn)
-    two_pi = 2 * np.pi
-    f_n = np.median(np.sqrt(kn / m[i])) / two_pi
-    f_ev = np.median(kn / eta) / two_pi if beta > 0 else np.inf
-    f_x = np.median(2 * eta / m[i]) / two_pi
-    return f_n, f_ev, f_x
-
-
-def top_mode_hz(pk):
-    """Highest normal-mode frequency of the undamped packing (Hz)."""
-    s = linear_response(pk, damping="none")
-    lam = spla.eigsh(s.K0, k=1, M=s.M, which="LA", return_eigenvectors=False, tol=1e-4)[0]
-    return float(np.sqrt(lam) / (2 * np.pi))
 
 
 def main_resonance_hz(sysm, f_n, n=40):

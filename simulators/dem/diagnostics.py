@@ -1,4 +1,5 @@
-"""Diagnostics of a packing: packing fraction, coordination, rattlers, static wall stresses."""
+"""Diagnostics of a packing: packing fraction, coordination, rattlers, static wall stresses,
+and its acoustic scales (contact frequencies, top normal mode)."""
 
 from __future__ import annotations
 
@@ -95,3 +96,36 @@ def diagnostics(packing, min_contacts=2):
         "side_share": fz.get("side", 0.0) / W if W else float("nan"),
         "force_balance": (total - W) / W if W else float("nan"),
     }
+
+
+def contact_scales(packing, beta):
+    """Medians over grain pairs (Hz) of f_n = √(k_n/m), f_ev = k_n/η_n (damping overtakes
+    stiffness, Eq. `fdep`) and f_x = 2η_n/m (the skin depth reaches the grain size, Eq.
+    `onerow`), for local damping η_n = β√(m* k_n)."""
+    from analysis.contacts import effective_radius, effective_young, hertz_tangent_stiffness
+
+    mat = packing.material
+    E = effective_young(mat["young"], mat["poisson"])
+    c = packing.contacts
+    i, j = c.pairs.T
+    kn = hertz_tangent_stiffness(c.overlaps, E, effective_radius(packing.radii[i],
+                                                                 packing.radii[j]))
+    m = packing.masses
+    eta = beta * np.sqrt(m[i] * m[j] / (m[i] + m[j]) * kn)
+    two_pi = 2 * np.pi
+    f_n = np.median(np.sqrt(kn / m[i])) / two_pi
+    f_ev = np.median(kn / eta) / two_pi if beta > 0 else np.inf
+    f_x = np.median(2 * eta / m[i]) / two_pi
+    return float(f_n), float(f_ev), float(f_x)
+
+
+def top_mode_hz(packing):
+    """Highest normal-mode frequency of the undamped linearised packing (Hz): above it no wave
+    enters the packing (`simulators.dem.response`)."""
+    import scipy.sparse.linalg as spla
+
+    from simulators.dem.response import linear_response
+
+    s = linear_response(packing, damping="none")
+    lam = spla.eigsh(s.K0, k=1, M=s.M, which="LA", return_eigenvectors=False, tol=1e-4)[0]
+    return float(np.sqrt(lam) / (2 * np.pi))

@@ -22,9 +22,8 @@ import time
 
 import numpy as np
 import pytest
-import scipy.sparse.linalg as spla
 
-from analysis.contacts import effective_radius, effective_young, hertz_tangent_stiffness
+from simulators.dem.diagnostics import contact_scales, top_mode_hz
 from simulators.dem.response import AIR_VISCOSITY, linear_response
 
 pytestmark = pytest.mark.slow
@@ -40,30 +39,10 @@ def _packing(name):
     return prepare(cup_scene(1000, seed=0))
 
 
-def _contact_scales(pk, beta):
-    """f_n = √(k_n/m), f_ev = k_n/η_n, f_x = 2η_n/m (medians over grain pairs, Hz)."""
-    mat = pk.material
-    E = effective_young(mat["young"], mat["poisson"])
-    c = pk.contacts
-    i, j = c.pairs.T
-    kn = hertz_tangent_stiffness(c.overlaps, E, effective_radius(pk.radii[i], pk.radii[j]))
-    m = pk.masses
-    eta = beta * np.sqrt(m[i] * m[j] / (m[i] + m[j]) * kn)
-    w = 2 * np.pi
-    return (np.median(np.sqrt(kn / m[i])) / w, np.median(kn / eta) / w,
-            np.median(2 * eta / m[i]) / w)
-
-
 def _container_ratio(pk):
     g = pk.geometry
     a = g["radius"] if g["kind"] == "cup" else 0.5 * min(g["lx"], g["ly"])
     return (2 * float(np.mean(pk.radii)) / a) ** 2
-
-
-def _f_max(pk):
-    s = linear_response(pk, damping="none")
-    lam = spla.eigsh(s.K0, k=1, M=s.M, which="LA", return_eigenvectors=False, tol=1e-4)[0]
-    return float(np.sqrt(lam) / (2 * np.pi))
 
 
 def _f_g(sysm, f_n, n=40):
@@ -82,11 +61,11 @@ def _exponent(sysm, lo, hi, n=24):
 def test_global_tail_minus_one(name):
     t = time.perf_counter()
     pk = _packing(name)
-    f_n, _, _ = _contact_scales(pk, 1.0)
+    f_n, _, _ = contact_scales(pk, 1.0)
     fg0 = _f_g(linear_response(pk, damping="local"), f_n)
     gamma = 0.5 * 2 * np.pi * fg0                  # main resonance Q ≈ ω_g/γ = 2
     sysm = linear_response(pk, damping="global", drag_rate=gamma)
-    f_max = _f_max(pk)
+    f_max = top_mode_hz(pk)
     lo, hi = f_max, 10 * f_max
     p, f, m = _exponent(sysm, lo, hi)
     B = gamma * pk.total_mass + np.sum(6 * np.pi * AIR_VISCOSITY * pk.radii)
@@ -104,7 +83,7 @@ def test_global_tail_minus_one(name):
 def test_local_tail_minus_half():
     t = time.perf_counter()
     pk = _packing("cup1000")
-    f_n, f_ev, f_x = _contact_scales(pk, BETA)
+    f_n, f_ev, f_x = contact_scales(pk, BETA)
     sysm = linear_response(pk, damping="local", beta=BETA)
     fg = _f_g(sysm, f_n)
     lo = max(2 * fg, 2 * f_ev, f_x * _container_ratio(pk))
