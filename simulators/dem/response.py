@@ -861,7 +861,10 @@ class ReducedModel:
         est = np.inf
         rom = None
         mask_near = np.zeros(cand.size, bool)
+        diff = np.ones(cand.size)
+        n_in_model = 0
         while queue and len(shifts) < max_shifts:
+            size_before = V.shape[1]
             while queue and len(shifts) < max_shifts:      # one pass: its batch of shifts
                 sh = queue.pop(0)
                 if s.params.relax:      # raw Taylor moments: ill-conditioned beyond ~8
@@ -871,7 +874,20 @@ class ReducedModel:
                 V = _orth_extend(V, np.hstack([X.real, X.imag]))
                 shifts.append(sh)
                 mask_near |= np.isclose(cand, sh, rtol=1e-12, atol=0)
+            if rom is not None and V.shape[1] == size_before:
+                # nothing new at these shifts (their Krylov space is in V already): the model
+                # did not change, which says nothing about convergence; skip their neighbours
+                for sh in shifts[n_in_model:]:
+                    mask_near |= np.abs(cand - sh) <= 0.02 * abs(sh)
+                d = np.where(mask_near, -1, diff)
+                if d.max() < 0:
+                    break
+                queue.append(cand[int(np.argmax(d))])
+                n_in_model = len(shifts)
+                continue
             last = rom
+            rom = cls(s, None, list(shifts), lo, hi, tol)
+            n_in_model = len(shifts)
             rom = cls(s, None, list(shifts), lo, hi, tol)
             rom.V = V
             rom._project(previous=last)
@@ -892,8 +908,6 @@ class ReducedModel:
             if prev is None and later:
                 queue, later, prev = later, [], cur
                 continue
-            if prev is None:
-                diff = np.ones(cand.size)
             # the worst point, and (while far from converged) the worst one well apart
             d = np.where(mask_near, -1, diff)
             k1 = int(np.argmax(d))
@@ -904,6 +918,7 @@ class ReducedModel:
                 if d2.max() > 1e-2 * d[k1]:
                     queue.append(cand[int(np.argmax(d2))])
             prev = cur
+        rom.shifts = list(shifts)       # every factorisation made (some may add nothing)
         rom.estimate = est
         rom.history = history
         rom.candidates = cand
