@@ -831,8 +831,8 @@ class ReducedModel:
 
     # construction ----------------------------------------------------------------
     @classmethod
-    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, split=False,
-              verbose=False):
+    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, lift=0.05,
+              split=False, verbose=False):
         """Greedy rational Krylov: add Arnoldi vectors of A⁻¹b (and A⁻¹c_g) at the worst points.
 
         `omega` are the frequencies the model must serve (the candidate set; complex allowed).
@@ -840,7 +840,8 @@ class ReducedModel:
         where the model changed most when the previous shifts were added and, while far from
         converged, the worst one well apart from it; the loop stops when that change is below
         `tol` relative to max |M̃| (the estimate reported) or after `max_shifts` shifts.
-        Each shift costs one sparse LU and `moments` solves with it.
+        Each shift costs one sparse LU and `moments` solves with it; shifts are lifted by
+        `lift`·|Re ω| above the axis.
         """
         t0 = time.perf_counter()
         om = np.unique(np.asarray(omega, complex).ravel())
@@ -856,7 +857,14 @@ class ReducedModel:
         planned = list(dict.fromkeys(
             cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst)))
         queue, later = planned[0::2], planned[1::2]    # two passes: the second gives a change
-        shifts, history = [], []
+
+        def shift_for(c):
+            # shifts sit a little above the axis (σ = ω(1 + i·lift)), where M̃ is smoother: each
+            # shift's Krylov space then covers more of the band than one on the axis (measured
+            # on the 1 000-grain cup, tol 1e-7: basis 544 vs 633 at lift 0.05 vs 0)
+            return complex(c) + 1j * lift * abs(complex(c).real)
+
+        shifts, sources, history = [], [], []
         prev = None
         est = np.inf
         rom = None
@@ -866,19 +874,21 @@ class ReducedModel:
         while queue and len(shifts) < max_shifts:
             size_before = V.shape[1]
             while queue and len(shifts) < max_shifts:      # one pass: its batch of shifts
-                sh = queue.pop(0)
+                c = queue.pop(0)
+                sh = shift_for(c)
                 if s.params.relax:      # raw Taylor moments: ill-conditioned beyond ~8
                     X = cls._moments(s, sh, min(moments, 8), split)
                 else:
                     X = cls._arnoldi(s, sh, moments, split)
                 V = _orth_extend(V, np.hstack([X.real, X.imag]))
                 shifts.append(sh)
-                mask_near |= np.isclose(cand, sh, rtol=1e-12, atol=0)
+                sources.append(c)
+                mask_near |= np.isclose(cand, c, rtol=1e-12, atol=0)
             if rom is not None and V.shape[1] == size_before:
                 # nothing new at these shifts (their Krylov space is in V already): the model
                 # did not change, which says nothing about convergence; skip their neighbours
-                for sh in shifts[n_in_model:]:
-                    mask_near |= np.abs(cand - sh) <= 0.02 * abs(sh)
+                for c in sources[n_in_model:]:
+                    mask_near |= np.abs(cand - c) <= 0.02 * abs(c)
                 d = np.where(mask_near, -1, diff)
                 if d.max() < 0:
                     break
