@@ -3,8 +3,8 @@
 The rig asks a medium for M̃(ω) one frequency at a time (``.effective_mass(omega)``, contents
 only, complex ω allowed), for ``.static_mass`` and ``.name``, and optionally ``.split(omega)``.
 A DEM medium linearises its packing once (`simulators.dem.response`), builds a reduced-order
-model over the band the instruments use (a dozen sparse factorisations: 20 s for the 1 000-grain
-cup, 3–4 min for the 5 000-grain one), and then answers any number of frequencies in
+model over the band the instruments use (a dozen sparse factorisations: about 15 s for the
+1 000-grain cup, 75 s for the 5 000-grain one), and then answers any number of frequencies in
 microseconds each. The model is checked on the real axis from `band_hz[0]` to `band_hz[1]`
 and used from 0 Hz (where it is exact, M̃ = M₀) to `band_hz[1]`, on and above the real axis:
 M̃ − M̃_model is analytic in the upper half plane, so by the Poisson integral its size on a
@@ -44,9 +44,13 @@ DEFAULT_BAND_HZ = (10.0, 40000.0)
 """Band (Hz) over which the reduced model is built by default: the rig's sweeps, the bar and
 its ring-down contour (sampled at ≥ 25.6 kHz: Nyquist ≥ 12.8 kHz)."""
 
-DEFAULT_ROM_TOL = 1e-4
+DEFAULT_ROM_TOL = 1e-5
 """Default tolerance of the medium's reduced model, relative to max |M̃| over the band (the
-rig's noise floor is ~1e-3; measured error on the 5 000-grain cup: 2.4e-5 of max |M̃|)."""
+rig's noise floor is ~1e-3). The model's estimate (its change at the last pass) is not a
+bound: on the 5 000-grain cup, against 60 direct solves over 10 Hz–40 kHz, tol 1e-4 gave an
+estimate 8.7e-5 and an error 2.0e-4 of max |M̃|; tol 1e-5 (13 shifts, 73 s) an estimate
+1.4e-6 and an error 6.0e-5 (2.8e-4 of the local |M̃|); on a line 45 rad/s above the axis
+(the ring-down contour) the error was ≤ 1.5e-10."""
 
 
 def cache_dir():
