@@ -159,46 +159,38 @@ def effective_radius(r1, r2=None):
 
 
 # ----------------------------------------------------------------------------- Hertz
-def hertz_force(overlap, e_star, r_star):
-    """Hertz normal force (4/3)E*√(R*δ)δ; zero for δ ≤ 0 (no contact)."""
+def _contact_args(overlap, modulus_name, modulus, r_star):
+    """Validated (δ clipped at 0, modulus, R*) of the contact-law formulas below."""
     d = np.asarray(overlap, dtype=float)
     if np.any(np.isnan(d)):
         raise ValueError("`overlap` must not be NaN.")
-    e = _positive_array("e_star", e_star)
+    e = _positive_array(modulus_name, modulus)
     r = _positive_array("r_star", r_star)
-    d = np.maximum(d, 0.0)
+    return np.maximum(d, 0.0), e, r
+
+
+def hertz_force(overlap, e_star, r_star):
+    """Hertz normal force (4/3)E*√(R*δ)δ; zero for δ ≤ 0 (no contact)."""
+    d, e, r = _contact_args(overlap, "e_star", e_star, r_star)
     return _out(4.0 / 3.0 * e * np.sqrt(r * d) * d)
 
 
 def hertz_energy(overlap, e_star, r_star):
     """Hertz elastic energy (8/15)E*√(R*δ)δ², whose δ-derivative is `hertz_force`; 0 for δ ≤ 0."""
-    d = np.asarray(overlap, dtype=float)
-    if np.any(np.isnan(d)):
-        raise ValueError("`overlap` must not be NaN.")
-    e = _positive_array("e_star", e_star)
-    r = _positive_array("r_star", r_star)
-    d = np.maximum(d, 0.0)
+    d, e, r = _contact_args(overlap, "e_star", e_star, r_star)
     return _out(8.0 / 15.0 * e * np.sqrt(r * d) * d * d)
 
 
 def hertz_tangent_stiffness(overlap, e_star, r_star):
     """Normal contact stiffness dF/dδ = 2E*√(R*δ); zero for δ ≤ 0."""
-    d = np.asarray(overlap, dtype=float)
-    if np.any(np.isnan(d)):
-        raise ValueError("`overlap` must not be NaN.")
-    e = _positive_array("e_star", e_star)
-    r = _positive_array("r_star", r_star)
-    return _out(2.0 * e * np.sqrt(r * np.maximum(d, 0.0)))
+    d, e, r = _contact_args(overlap, "e_star", e_star, r_star)
+    return _out(2.0 * e * np.sqrt(r * d))
 
 
 def mindlin_stiffness(overlap, g_star, r_star):
     """Mindlin tangential stiffness k_t = 8G*√(R*δ); zero for δ ≤ 0."""
-    d = np.asarray(overlap, dtype=float)
-    if np.any(np.isnan(d)):
-        raise ValueError("`overlap` must not be NaN.")
-    g = _positive_array("g_star", g_star)
-    r = _positive_array("r_star", r_star)
-    return _out(8.0 * g * np.sqrt(r * np.maximum(d, 0.0)))
+    d, g, r = _contact_args(overlap, "g_star", g_star, r_star)
+    return _out(8.0 * g * np.sqrt(r * d))
 
 
 def hertz_normal_stiffness(force, radius, young1, poisson1, young2=None, poisson2=None):

@@ -46,12 +46,17 @@ def _main_resonance(f, m):
     return f[int(np.argmax(m.imag))]
 
 
-def test_acoustic_janssen_mu05(box05):
+def _share_below_resonance(pk, wall):
+    """f_g and the share of M₁ carried by `wall` over 100 Hz–0.8 f_g (Fig. `simulations`)."""
     f = np.geomspace(100, 60000, 240)
-    _, _, r = _curve(box05, f)
+    _, _, r = _curve(pk, f)
     fg = _main_resonance(f, r["total"])
     band = (f >= 100) & (f <= 0.8 * fg)
-    share = r["side"].real[band] / r["total"].real[band]
+    return fg, r[wall].real[band] / r["total"].real[band]
+
+
+def test_acoustic_janssen_mu05(box05):
+    fg, share = _share_below_resonance(box05, "side")
     inside = np.mean((share >= 0.3) & (share <= 0.7))
     print(f"\nmu=0.5: f_g = {fg:.0f} Hz; side share of M1 over 100-{0.8 * fg:.0f} Hz: median "
           f"{np.median(share):.3f}, range {share.min():.3f}..{share.max():.3f}, "
@@ -61,11 +66,7 @@ def test_acoustic_janssen_mu05(box05):
 
 
 def test_acoustic_janssen_mu0(box0):
-    f = np.geomspace(100, 60000, 240)
-    _, _, r = _curve(box0, f)
-    fg = _main_resonance(f, r["total"])
-    band = (f >= 100) & (f <= 0.8 * fg)
-    share = r["bottom"].real[band] / r["total"].real[band]
+    fg, share = _share_below_resonance(box0, "bottom")
     print(f"\nmu=0: f_g = {fg:.0f} Hz; bottom share of M1 over 100-{0.8 * fg:.0f} Hz: min "
           f"{share.min():.4f}")
     assert share.min() > 0.85
