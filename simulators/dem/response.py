@@ -702,7 +702,6 @@ class ReducedModel:
         for k in cls._ARRAYS:
             setattr(rom, k, np.asarray(arrays[k]) if k in arrays else None)
         rom._modal = None
-        rom._W = None
         return rom
 
     def _project(self, previous=None):
@@ -726,7 +725,6 @@ class ReducedModel:
         self.oKr = s.outK @ V
         self.oCr = s.outC @ V
         self._modal = None
-        self._W = None
 
     @property
     def size(self):
@@ -753,7 +751,8 @@ class ReducedModel:
         return np.array(ys)  # (nω, r)
 
     def _linearise(self):
-        """State-space form s z = 𝒜 z + F, s = −iω, states (y, s y[, relaxation w])."""
+        """State-space form s z = 𝒜 z + F, s = −iω, states (y, s y[, relaxation w]), and its
+        modes: (λ, eigenvectors X, F in the modes c, outputs of each mode c_n ℓ_g·x_n)."""
         if self._modal is not None:
             return self._modal
         p = self.system.params
@@ -774,34 +773,26 @@ class ReducedModel:
         with _single_thread_blas():
             lam, X = np.linalg.eig(Amat)
             coef = np.linalg.solve(X, Fv)
-        self._modal = (lam, X, coef)
+        W = X[:r].T @ self.oKr.T + X[r:2 * r].T @ self.oCr.T       # (nstates, ngroups)
+        if p.relax:
+            W = W + p.relaxation_strength * (X[2 * r:].T @ self.oKr.T)
+        self._modal = (lam, X, coef, coef[:, None] * W)
         return self._modal
 
     def poles(self):
         """Complex resonance frequencies ω_n = iλ_n of the reduced pencil (Eq. `normal`)."""
-        lam, _, _ = self._linearise()
-        return 1j * lam
+        return 1j * self._linearise()[0]
 
     def _outputs_from_states(self, omega, modal):
         p = self.system.params
-        r = self.size
         om = np.ravel(np.asarray(omega, complex))
         if modal:       # M̃_g = Σ_n ℓ_g·x_n c_n / (s − λ_n): the outputs of each mode first
-            lam, X, coef = self._linearise()
-            if getattr(self, "_W", None) is None or self._W.shape[0] != lam.size:
-                W = X[:r].T @ self.oKr.T + X[r:2 * r].T @ self.oCr.T   # (nstates, ngroups)
-                if p.relax:
-                    W = W + p.relaxation_strength * (X[2 * r:].T @ self.oKr.T)
-                self._W = coef[:, None] * W
-            sv = -1j * om
-            return (1.0 / (sv[:, None] - lam[None, :])) @ self._W
-        else:
-            y = self._solve_reduced(om)
-            yd = -1j * om[:, None] * y
-            w = self.system._relax(om)[:, None] * y if p.relax else None
-        out = y @ self.oKr.T + yd @ self.oCr.T                     # (nω, ngroups)
-        if w is not None:
-            out = out + p.relaxation_strength * (w @ self.oKr.T)
+            lam, _, _, out_modes = self._linearise()
+            return (1.0 / (-1j * om[:, None] - lam[None, :])) @ out_modes
+        y = self._solve_reduced(om)
+        out = y @ self.oKr.T + (-1j * om[:, None] * y) @ self.oCr.T   # (nω, ngroups)
+        if p.relax:
+            out = out + p.relaxation_strength * ((self.system._relax(om)[:, None] * y) @ self.oKr.T)
         return out
 
     def evaluate(self, omega, *, modal=None):
@@ -898,7 +889,6 @@ class ReducedModel:
             last = rom
             rom = cls(s, None, list(shifts), lo, hi, tol)
             n_in_model = len(shifts)
-            rom = cls(s, None, list(shifts), lo, hi, tol)
             rom.V = V
             rom._project(previous=last)
             cur = rom._outputs_from_states(cand, modal=True)
