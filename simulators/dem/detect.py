@@ -68,6 +68,23 @@ def wall_gap(wall, positions):
     raise ValueError(f"unknown wall type {wall['type']!r}")
 
 
+def overlapping_pairs(positions, radii):
+    """Pairs (i < j, sorted) whose spheres overlap: (pairs, x_j − x_i, centre distance, δ)."""
+    x = np.asarray(positions, float)
+    r = np.asarray(radii, float)
+    if len(x) < 2:
+        return np.zeros((0, 2), int), np.zeros((0, 3)), np.zeros(0), np.zeros(0)
+    pairs = np.sort(cKDTree(x).query_pairs(2 * r.max(), output_type="ndarray").reshape(-1, 2),
+                    axis=1)
+    d = x[pairs[:, 1]] - x[pairs[:, 0]]
+    dist = np.linalg.norm(d, axis=1)
+    ov = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
+    keep = ov > 0
+    pairs, d, dist, ov = pairs[keep], d[keep], dist[keep], ov[keep]
+    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+    return pairs[order], d[order], dist[order], ov[order]
+
+
 def detect_contacts(positions, radii, material, wall_material, walls, *, tangential=None):
     """Pair and wall contacts with Hertz normal forces from overlaps (tangential force zero).
 
@@ -88,21 +105,8 @@ def detect_contacts(positions, radii, material, wall_material, walls, *, tangent
     E, nu = material["young"], material["poisson"]
     mu = material.get("friction", 0.0)
     Es = law.effective_young(E, nu, E, nu)
-    tree = cKDTree(x)
-    pairs = tree.query_pairs(2 * r.max(), output_type="ndarray") if len(x) > 1 else np.zeros((0, 2), int)
-    pairs = np.sort(pairs, axis=1)
-    if len(pairs):
-        d = x[pairs[:, 1]] - x[pairs[:, 0]]
-        dist = np.linalg.norm(d, axis=1)
-        ov = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
-        keep = ov > 0
-        pairs, d, dist, ov = pairs[keep], d[keep], dist[keep], ov[keep]
-        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-        pairs, d, dist, ov = pairs[order], d[order], dist[order], ov[order]
-        nrm = d / dist[:, None]
-    else:
-        nrm = np.zeros((0, 3))
-        ov = np.zeros(0)
+    pairs, d, dist, ov = overlapping_pairs(x, r)
+    nrm = d / dist[:, None] if len(pairs) else np.zeros((0, 3))
     Rs = law.effective_radius(r[pairs[:, 0]], r[pairs[:, 1]]) if len(pairs) else np.zeros(0)
     fn = law.hertz_force(Es, Rs, ov)
     ft = np.zeros((len(pairs), 3))

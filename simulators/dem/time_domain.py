@@ -67,6 +67,7 @@ from scipy.special import erf
 
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
+from simulators.dem.detect import overlapping_pairs, wall_gap
 
 __all__ = ["static_state", "time_domain_effective_mass"]
 
@@ -104,33 +105,16 @@ class _Energy:
         self.n = len(self.r)
 
     def pairs(self, x):
-        tree = cKDTree(x)
-        p = tree.query_pairs(2 * self.r.max(), output_type="ndarray")
-        p = np.sort(p.reshape(-1, 2), axis=1)
-        d = x[p[:, 1]] - x[p[:, 0]]
-        dist = np.linalg.norm(d, axis=1)
-        ov = self.r[p[:, 0]] + self.r[p[:, 1]] - dist
-        k = ov > 0
-        return p[k], d[k], dist[k], ov[k]
+        return overlapping_pairs(x, self.r)
 
     def walls_of(self, x):
+        """(grains, inward normals, overlaps, ρ for a cylinder side or None) of every wall."""
         out = []
         for wl in self.walls:
-            if wl["type"] == "plane":
-                nrm = np.asarray(wl["normal"], float)
-                gap = (x - np.asarray(wl["point"], float)) @ nrm
-                ov = self.r - gap
-                hit = np.flatnonzero(ov > 0)
-                out.append((hit, np.broadcast_to(nrm, (len(hit), 3)).copy(), ov[hit], None))
-            else:
-                c = np.asarray(wl["center"], float)
-                dxy = x[:, :2] - c
-                rho = np.hypot(dxy[:, 0], dxy[:, 1])
-                ov = self.r - (wl["radius"] - rho)
-                hit = np.flatnonzero(ov > 0)
-                nrm = np.zeros((len(hit), 3))
-                nrm[:, :2] = -dxy[hit] / rho[hit, None]
-                out.append((hit, nrm, ov[hit], rho[hit]))
+            gap, nrm = wall_gap(wl, x)
+            hit = np.flatnonzero(self.r - gap > 0)
+            rho = wl["radius"] - gap[hit] if wl["type"] == "cylinder" else None
+            out.append((hit, nrm[hit], (self.r - gap)[hit], rho))
         return out
 
     def evaluate(self, x, x_ref, hessian=True):
