@@ -12,8 +12,8 @@ from importlib import import_module
 _EXPORTS = {
     "demodulate": "analysis.phasors",
     "effective_mass": "analysis.phasors",
-    "continuation": "analysis.continuation",
-    "Continuation": "analysis.continuation",
+    "continuation": "analysis.rational",
+    "Continuation": "analysis.rational",
     "muller": "analysis.roots",
     "MullerResult": "analysis.roots",
     "Resonance": "analysis.resonances",
@@ -23,7 +23,7 @@ _EXPORTS = {
     "kelvin_radius": "analysis.contacts",
     "hertz_normal_stiffness": "analysis.contacts",
 }
-_SUBMODULES = {"beams", "models", "causality", "fits", "contacts", "phasors", "continuation",
+_SUBMODULES = {"beams", "models", "causality", "fits", "contacts", "phasors", "rational",
                "roots", "resonances", "ringdown", "liquids"}
 
 __all__ = sorted(_EXPORTS) + sorted(_SUBMODULES)

@@ -12,7 +12,7 @@ Three estimators of increasing power:
 Long, dense scans (thousands to tens of thousands of points) cost little: the continuation
 sees the scan reduced to bins (every sample near the peaks, means of many samples far from
 them), and the refinement is a Levenberg–Marquardt fit with an analytic Jacobian whose tall
-least-squares problems are reduced by a blocked QR (``analysis.continuation.tall_r``). Every
+least-squares problems are reduced by a blocked QR (``analysis.rational.tall_r``). Every
 LAPACK call is small, so the time does not depend on the BLAS thread count.
 
 Convention e^(−iωt): a resonance ω = 2πf_R(1 − i/2Q) = 2πf_R − iα lies in the lower half
@@ -27,7 +27,7 @@ import numpy as np
 import scipy.signal
 
 from analysis._validate import finite_array, frequency_axis, matching
-from analysis.continuation import AAA_EXACT_RTOL, continuation, tall_r
+from analysis.rational import AAA_EXACT_RTOL, continuation, tall_r
 from analysis.roots import muller
 
 #: Two roots closer than this (relative to |ω|) are the same resonance.

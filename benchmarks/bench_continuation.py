@@ -24,7 +24,7 @@ import warnings  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from analysis.continuation import continuation  # noqa: E402
+from analysis.rational import continuation  # noqa: E402
 
 
 def F(z):

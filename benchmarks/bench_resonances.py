@@ -25,7 +25,7 @@ import warnings  # noqa: E402
 import numpy as np  # noqa: E402
 import scipy.signal  # noqa: E402
 
-from analysis.continuation import continuation  # noqa: E402
+from analysis.rational import continuation  # noqa: E402
 from analysis.resonances import find_resonances, half_power  # noqa: E402
 from analysis.ringdown import ringdown_fit  # noqa: E402
 from analysis.roots import muller  # noqa: E402

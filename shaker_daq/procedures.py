@@ -1314,7 +1314,7 @@ class Prediction:
 
     def run(self):
         from analysis import beams
-        from analysis.continuation import continuation
+        from analysis.rational import continuation
 
         w = 2 * np.pi * self.freq_hz
         rtol = self.rtol

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from analysis.continuation import continuation
+from analysis.rational import continuation
 
 
 def F(z):

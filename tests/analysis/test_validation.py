@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from analysis.continuation import continuation
+from analysis.rational import continuation
 from analysis.phasors import demodulate, effective_mass
 from analysis.resonances import Resonance, find_resonances, half_power
 from analysis.ringdown import ringdown_fit
