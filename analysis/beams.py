@@ -61,6 +61,22 @@ _DEDUP_RTOL = 1e-7
 _GAUSS_ORDER = 96
 
 
+def loss_factor_for_q(q):
+    """The structural loss factor η that gives a bar mode the quality factor `q` (Eq. `Q2`).
+
+    :class:`Bar` applies η to every stiffness (E, μ and the hinge), so each mode is
+    ω = ω_lossless √(1 − iη), and Q = Re ω / (2|Im ω|) = 1/(2 tan(θ/2)) with tan θ = η:
+    hence η = tan(2 arctan(1/(2Q))) = 1/Q + O(1/Q³).
+
+    >>> round(1 / loss_factor_for_q(1004.0), 6)
+    1003.999751
+    """
+    q = float(q)
+    if not (np.isfinite(q) and q > 0.5):
+        raise ValueError(f"`q` must be a finite quality factor above 1/2, got {q!r}.")
+    return float(np.tan(2 * np.arctan(1 / (2 * q))))
+
+
 # ----------------------------------------------------------------------------- validation
 
 def _positive(name, value, *, allow_zero=False):

@@ -23,6 +23,7 @@ import math
 import numpy as np
 from scipy import special
 
+from analysis import paper
 from analysis._validate import finite_array
 
 __all__ = [
@@ -33,11 +34,10 @@ __all__ = [
     "PAPER_STATIC_MASS", "GRANULAR_DEFAULTS",
 ]
 
-#: The paper's cavity (§`sec:expproc`): diameter 2.54 cm, height 3.07 cm.
-PAPER_CUP_RADIUS = 0.0254 / 2
-PAPER_CUP_HEIGHT = 0.0307
-#: Tungsten, kg/m³.
-TUNGSTEN_DENSITY = 19300.0
+#: The paper's cavity (§`sec:expproc`) and tungsten (`analysis.paper`).
+PAPER_CUP_RADIUS = paper.CAVITY_RADIUS
+PAPER_CUP_HEIGHT = paper.CAVITY_DEPTH
+TUNGSTEN_DENSITY = paper.TUNGSTEN_DENSITY
 #: Assumed packing fraction of the fused tungsten granules (random close packing ≈ 0.6; the
 #: paper gives no fill mass).
 PACKING_FRACTION = 0.6

@@ -1,8 +1,12 @@
 """Complex resonances of a swept response (paper §`sec:resbar`, Eq. `Q2`).
 
+:func:`power` is P ∝ |a|²/ω², the power dissipated in the vibrating bar; :func:`peaks`
+describes each of its peaks (f_R, half-power band, samples inside it) — the one description
+used by adaptive scans, the settle estimate and :func:`half_power`.
+
 Three estimators of increasing power:
 
-- :func:`half_power`: peak and full width at half maximum of P ∝ |a|²/ω² (Kinsler & Frey).
+- :func:`half_power`: peak and full width at half maximum of P (Kinsler & Frey).
 - :func:`find_resonances` with ``refine=False``: the paper's method — continue g = 1/a to
   complex ω by a rational function and find its zeros with Muller's method.
 - :func:`find_resonances` with ``refine=True`` (default): then a least-squares pole–residue
@@ -160,6 +164,111 @@ class HalfPower:
         return self.resonance.q
 
 
+def power(freq_hz, response):
+    """P ∝ |a|²/ω² = |v|², the power dissipated in the vibrating bar (§`sec:resbar`; Eq.
+    `power` with v = ia/ω), in arbitrary units."""
+    f = np.asarray(freq_hz, dtype=float)
+    return np.abs(np.asarray(response)) ** 2 / (2 * np.pi * f) ** 2
+
+
+@dataclass(frozen=True)
+class Peak:
+    """One peak of P = :func:`power` (see :func:`describe_peak`).
+
+    Attributes
+    ----------
+    f_hz : float
+        Peak frequency (vertex of the parabola in 1/P through the three samples about the
+        maximum; exact for a Lorentzian line).
+    f_low_hz, f_high_hz : float
+        Half-power frequencies.
+    p_peak : float
+        Interpolated peak of P.
+    inside : int
+        Samples inside [f_low_hz, f_high_hz].
+    measured : bool
+        True when both half-power crossings are interpolated between measured samples, with
+        at least ``MIN_HALF_POWER_SAMPLES`` samples above half maximum; False when the width
+        is estimated from the three samples about the maximum (a coarsely sampled peak).
+    """
+
+    f_hz: float
+    f_low_hz: float
+    f_high_hz: float
+    p_peak: float
+    inside: int
+    measured: bool
+
+    @property
+    def width_hz(self):
+        return self.f_high_hz - self.f_low_hz
+
+
+def describe_peak(f, P, i):
+    """The :class:`Peak` of P (sampled at increasing `f`) about its local maximum index `i`.
+
+    The crossings of half maximum are interpolated quadratically in 1/P between the samples
+    that bracket them. When fewer than ``MIN_HALF_POWER_SAMPLES`` samples lie above half
+    maximum, or a side has no crossing, the width comes from the parabola in 1/P through the
+    three samples about the maximum (1/P doubles at the half-power points); failing that,
+    from the smallest neighbouring step. Returns None for a peak at either end of `f`.
+    """
+    n = f.size
+    if i <= 0 or i >= n - 1:
+        return None
+    fp, inv = _vertex(f[i - 1:i + 2], 1.0 / P[i - 1:i + 2])
+    p_peak = max(1.0 / inv, P[i]) if inv > 0 else P[i]
+    if not (f[i - 1] <= fp <= f[i + 1]):
+        fp = f[i]
+    half = 0.5 * p_peak
+    lo = i
+    while lo > 0 and P[lo] > half:
+        lo -= 1
+    hi = i
+    while hi < n - 1 and P[hi] > half:
+        hi += 1
+    fl = fh = None
+    if P[lo] <= half and P[hi] <= half and hi - lo - 1 >= MIN_HALF_POWER_SAMPLES:
+        fl, fh = _crossing(f, P, lo, half), _crossing(f, P, hi - 1, half)
+        if not (np.isfinite(fl) and np.isfinite(fh) and fl < fp < fh):
+            fl = fh = None
+    measured = fl is not None
+    if not measured:
+        x = f[i - 1:i + 2] - f[i]
+        c2, c1, c0 = np.polyfit(x, 1.0 / P[i - 1:i + 2], 2)
+        ymin = c0 - c1**2 / (4 * c2) if c2 > 0 else -1.0
+        if c2 > 0 and ymin > 0 and x[0] < -c1 / (2 * c2) < x[2]:
+            width = 2.0 * np.sqrt(ymin / c2)
+        else:
+            width = float(np.min(np.diff(f[i - 1:i + 2])))
+        fl, fh = fp - width / 2, fp + width / 2
+    inside = int(np.count_nonzero((f >= fl) & (f <= fh)))
+    return Peak(float(fp), float(fl), float(fh), float(p_peak), inside, measured)
+
+
+def peaks(freq_hz, response, prominence=0.02):
+    """Every peak of P = :func:`power` whose prominence exceeds `prominence` × max P.
+
+    Peaks whose half-power bands overlap are merged (the higher is kept). Returns a list of
+    :class:`Peak` in increasing frequency; the samples may come in any order.
+    """
+    f = np.asarray(freq_hz, dtype=float)
+    r = np.asarray(response)
+    order = np.argsort(f, kind="stable")
+    f, r = f[order], r[order]
+    P = power(f, r)
+    if f.size < 3 or not np.all(np.isfinite(P)) or P.max() <= 0:
+        return []
+    idx, _ = scipy.signal.find_peaks(P, prominence=prominence * P.max())
+    found = [d for d in (describe_peak(f, P, int(i)) for i in idx) if d is not None]
+    found.sort(key=lambda d: -d.p_peak)
+    kept = []
+    for d in found:
+        if all(abs(d.f_hz - k.f_hz) > 0.5 * (d.width_hz + k.width_hz) for k in kept):
+            kept.append(d)
+    return sorted(kept, key=lambda d: d.f_hz)
+
+
 def _check_response(freq_hz, response):
     f = frequency_axis("freq_hz", freq_hz, min_size=3, positive=True)
     a = finite_array("response", response, ndim=1)
@@ -206,38 +315,29 @@ def half_power(freq_hz, response):
     always has f₋ < f_R < f₊.
     """
     f, a = _check_response(freq_hz, response)
-    P = np.abs(a) ** 2 / (2 * np.pi * f) ** 2
+    P = power(f, a)
     if not np.any(P > 0):
         raise ValueError("`response` is zero everywhere.")
     i = int(np.argmax(P))
     if i == 0 or i == f.size - 1:
         raise ValueError("the peak of |a|²/ω² is at the edge of `freq_hz`: "
                          "the scan does not bracket the resonance.")
-    fp, inv = _vertex(f[i - 1:i + 2], 1.0 / P[i - 1:i + 2])
-    p_peak = max(1.0 / inv, P[i]) if inv > 0 else P[i]
-    if not (f[i - 1] <= fp <= f[i + 1]):
-        fp = f[i]
-    half = 0.5 * p_peak
-    lo = i
-    while lo > 0 and P[lo] > half:
-        lo -= 1
-    hi = i
-    while hi < f.size - 1 and P[hi] > half:
-        hi += 1
-    if P[lo] > half or P[hi] > half:
+    peak = describe_peak(f, P, i)
+    half = 0.5 * peak.p_peak
+    if np.all(P[:i] > half) or np.all(P[i + 1:] > half):
         raise ValueError("`freq_hz` does not reach the half-power points on both sides "
                          "of the peak.")
-    n_above = max(hi - lo - 1, 0)  # 0: even P[i] is below half
-    if n_above < MIN_HALF_POWER_SAMPLES:
-        raise _unresolved(f, i, fp, n_above)
-    fl = _crossing(f, P, lo, half)
-    fh = _crossing(f, P, hi - 1, half)
-    if not (np.isfinite(fl) and np.isfinite(fh) and fl < fp < fh):
-        raise _unresolved(f, i, fp, n_above, detail=(
-            f" (interpolated crossings {fl:.6g} and {fh:.6g} Hz do not bracket the "
-            f"peak {fp:.6g} Hz)"))
-    q = fp / (fh - fl)
-    return HalfPower(Resonance.from_f_q(fp, q), float(fp), float(fl), float(fh), float(p_peak))
+    if not peak.measured:
+        above = P > half
+        lo, hi = i, i
+        while lo > 0 and above[lo - 1]:
+            lo -= 1
+        while hi < f.size - 1 and above[hi + 1]:
+            hi += 1
+        raise _unresolved(f, i, peak.f_hz, int(np.count_nonzero(above[lo:hi + 1])))
+    q = peak.f_hz / peak.width_hz
+    return HalfPower(Resonance.from_f_q(peak.f_hz, q), peak.f_hz, peak.f_low_hz,
+                     peak.f_high_hz, peak.p_peak)
 
 
 def _unresolved(f, i, fp, n_above, detail=""):
@@ -473,7 +573,7 @@ def _significant_peaks(w, a, noise, widths=False):
     `widths`, also the peaks' full widths at half height (in samples).
     """
     n = w.size
-    P = np.abs(a) ** 2 / w**2
+    P = power(w / (2 * np.pi), a)
     e = min(REDUCE_EDGE, n)
     Pm = np.concatenate([P[1:e][::-1], P, P[n - e:-1][::-1]])
     nm = np.concatenate([noise[1:e][::-1], noise, noise[n - e:-1][::-1]])

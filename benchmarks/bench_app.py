@@ -18,8 +18,8 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from shaker_daq import BarScan, CupSweep, Station  # noqa: E402
 from shaker_daq.plans import AdaptivePlan, LinearPlan  # noqa: E402
-from shaker_daq.procedures import BarScan, CupSweep, Station  # noqa: E402
 
 
 def _row(cells, widths):

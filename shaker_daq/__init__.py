@@ -1,6 +1,7 @@
 """shaker-daq: acquisition of the dynamic effective mass and of flex-bar resonances.
 
-The Python API for scripts (names imported lazily)::
+The Python API for scripts (names imported on first use, so that ``import shaker_daq`` and
+``shaker-daq --help`` stay fast)::
 
     import shaker_daq as sd
 
@@ -27,23 +28,28 @@ _EXPORTS = {
     "AdaptivePlan": "shaker_daq.plans",
     "plan_from_dict": "shaker_daq.plans",
     "make_plan": "shaker_daq.plans",
-    "Station": "shaker_daq.procedures",
-    "RunControl": "shaker_daq.procedures",
-    "Settings": "shaker_daq.procedures",
-    "Result": "shaker_daq.procedures",
-    "EmptyCupCalibration": "shaker_daq.procedures",
-    "CupSweep": "shaker_daq.procedures",
-    "BarScan": "shaker_daq.procedures",
-    "RingDown": "shaker_daq.procedures",
-    "Prediction": "shaker_daq.procedures",
-    "analyse_bar": "shaker_daq.procedures",
-    "format_table": "shaker_daq.procedures",
-    "resume": "shaker_daq.procedures",
+    "Station": "shaker_daq.station",
+    "IdentityError": "shaker_daq.station",
+    "RunControl": "shaker_daq.control",
+    "Aborted": "shaker_daq.control",
+    "Interlock": "shaker_daq.control",
+    "Settings": "shaker_daq.settings",
+    "Procedure": "shaker_daq.engine",
+    "Result": "shaker_daq.engine",
+    "EmptyCupCalibration": "shaker_daq.cup",
+    "CupSweep": "shaker_daq.cup",
+    "BarScan": "shaker_daq.bar",
+    "RingDown": "shaker_daq.bar",
+    "Prediction": "shaker_daq.prediction",
+    "format_table": "shaker_daq.prediction",
+    "analyse_bar": "analysis.bar_scan",
+    "resume": "shaker_daq.resume",
     "read_run": "shaker_daq.storage",
     "RunFile": "shaker_daq.storage",
     "run_demo": "shaker_daq.demo",
 }
-_SUBMODULES = {"clock", "plans", "procedures", "storage", "plots", "cli", "demo", "panel"}
+_SUBMODULES = {"clock", "plans", "station", "control", "settings", "engine", "cup", "bar",
+               "prediction", "resume", "storage", "plots", "cli", "demo", "panel"}
 
 __all__ = sorted(_EXPORTS) + sorted(_SUBMODULES) + ["__version__"]
 

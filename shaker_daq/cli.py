@@ -20,16 +20,28 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from shaker_daq.control import Aborted  # noqa: E402
+from shaker_daq.plans import AdaptivePlan, LinearPlan, make_plan  # noqa: E402
+from simulators.scenes import SCENES as SCENE_REGISTRY  # noqa: E402
+
+# The commands import the station, the procedures and the reports when they run (below):
+# `shaker-daq --help` and every refusal of bad input then take 0.2 s instead of 4 s (the
+# virtual rig, the instruments' stack, h5py and matplotlib; measured on this machine).
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ABORTED, EXIT_FILE = 0, 1, 2, 3, 4
 STATUS_EXIT = {"complete": EXIT_OK, "failed": EXIT_FAILED, "aborted": EXIT_ABORTED,
                "running": EXIT_FAILED}
 
-SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
-PANEL_SCENES = ("empty", "liquid", "viscous", "granular")  # the panel's own list
+#: Scenes of the virtual rig (:data:`simulators.scenes.SCENES`); the panel offers the quick
+#: ones (no long one-off build at first use), the demo the granular ones.
+SCENES = tuple(SCENE_REGISTRY)
+PANEL_SCENES = tuple(n for n, s in SCENE_REGISTRY.items() if s.quick)
+DEMO_SCENES = tuple(n for n, s in SCENE_REGISTRY.items() if s.grains)
 
 
 class UsageError(Exception):
@@ -104,7 +116,7 @@ def build_parser():
                                     "sweep, bar scans, ring-downs, prediction vs measurement")
     p.add_argument("--out", default="demo-out", help="output folder (HDF5 files, PNG plots)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scene", choices=("granular", "granular-dem"), default="granular",
+    p.add_argument("--scene", choices=DEMO_SCENES, default="granular",
                    help="granular: the analytic column; granular-dem: the DEM packing (the "
                         "first run prepares it, ~10 min, and builds its reduced model, ~1-2 min; "
                         "both are cached)")
@@ -223,7 +235,7 @@ def _check_config_value(path, key, value, action):
 
 
 def _station(args):
-    from shaker_daq.procedures import Station
+    from shaker_daq.station import Station
 
     if bool(args.generator) != bool(args.acquisition):
         raise UsageError("give both --generator and --acquisition for real instruments "
@@ -239,8 +251,6 @@ def _station(args):
 
 
 def _prompt_operator(action):
-    from shaker_daq.procedures import Aborted
-
     text = {"empty": "Empty the cup and the bar's cavity", "fill": "Fill the cup and the "
             "bar's cavity with the sample"}.get(action, action)
     try:
@@ -251,8 +261,7 @@ def _prompt_operator(action):
 
 
 def _plan(args):
-    from shaker_daq.plans import make_plan
-    from shaker_daq.procedures import _generator_range
+    from shaker_daq.engine import _generator_range
 
     try:
         plan = make_plan(args.plan, args.start, args.stop,
@@ -264,7 +273,7 @@ def _plan(args):
 
 
 def _settings(args, **extra):
-    from shaker_daq.procedures import Settings
+    from shaker_daq.settings import Settings
 
     try:
         return Settings(amplitude_vpp=args.amplitude, averages=args.averages,
@@ -277,8 +286,6 @@ def _settings(args, **extra):
 
 def _sample(args):
     """NXsample fields from the flags, checked (call before any instrument moves)."""
-    import math
-
     fields = {"name": args.sample_name, "mass": args.sample_mass, "grain_mass": args.grain_mass,
               "fill_height": args.fill_height, "preparation_protocol": args.protocol,
               "relative_humidity": args.humidity, "temperature": args.temperature}
@@ -318,39 +325,15 @@ def _contents(args, default):
 
 
 def _report(result, echo=print):
+    from shaker_daq.report import print_results
+
     echo(f"{result.procedure}: {result.status}"
          + (f" — {result.message}" if result.message else "")
          + f" ({result.n_points} points, {result.wall_time_s:.1f} s)"
          + (f" -> {result.path}" if result.path else ""))
     if result.ok:
-        _print_results(result.procedure, result.results, echo)
+        print_results(result.procedure, result.results, echo)
     return STATUS_EXIT.get(result.status, EXIT_FAILED)
-
-
-def _print_results(procedure, res, echo=print):
-    if "cup_mass" in res and procedure == "EmptyCupCalibration":
-        echo(f"  M_c = {res['cup_mass'] * 1e3:.4f} g (std {res['cup_mass_std'] * 1e3:.2g} g)")
-    if procedure == "CupSweep":
-        echo(f"  M̃(ω→0) = {res['low_frequency_mass'] * 1e3:.3f} g at "
-             f"{res['low_frequency_hz']:.0f} Hz; peak |M̃| = {res['peak_abs_mass'] * 1e3:.2f} g "
-             f"at {res['peak_hz']:.0f} Hz; passive fraction {res['passive_fraction']:.3f}")
-    hp = res.get("half_power")
-    if hp:
-        echo(f"  half power: f_R = {hp['f_hz']:.3f} Hz, Q = {hp['q']:.1f}")
-    elif "half_power_error" in res:
-        echo(f"  half power: not resolved ({res['half_power_error']})")
-    if "resonances_error" in res:
-        echo(f"  complex resonances: none found ({res['resonances_error']})")
-    for r in res.get("resonances", []) or []:
-        echo(f"  resonance: f_R = {r['f_hz']:.3f} Hz, Q = {r['q']:.2f}, "
-             f"alpha = {r['alpha']:.3f} 1/s" + (f" ({r['kind']})" if r.get("kind") else ""))
-    if "alpha_scan" in res:
-        echo(f"  ring-down alpha = {res['alpha']:.3f} 1/s vs scan pi f/Q = "
-             f"{res['alpha_scan']:.3f} 1/s (ratio {res['alpha_ratio']:.4f})")
-    if "analysis_error" in res:
-        echo(f"  analysis failed: {res['analysis_error']}")
-    for text in res.get("warnings", []) or []:
-        echo(f"  warning: {text}")
 
 
 def _dem_log(scene):
@@ -387,8 +370,7 @@ def cmd_demo(args):
 
 
 def cmd_sweep(args):
-    from shaker_daq.plans import LinearPlan
-    from shaker_daq.procedures import CupSweep, EmptyCupCalibration
+    from shaker_daq.cup import CupSweep, EmptyCupCalibration
 
     plan = _plan(args)
     settings = _settings(args)
@@ -417,7 +399,7 @@ def cmd_sweep(args):
 
 
 def cmd_bar_scan(args):
-    from shaker_daq.procedures import BarScan
+    from shaker_daq.bar import BarScan
 
     plan = _plan(args)
     settings = _settings(args)
@@ -432,8 +414,7 @@ def cmd_bar_scan(args):
 
 
 def cmd_ringdown(args):
-    from shaker_daq.plans import AdaptivePlan
-    from shaker_daq.procedures import BarScan, RingDown
+    from shaker_daq.bar import BarScan, RingDown
 
     settings = _settings(args)
     sample = _sample(args)
@@ -471,75 +452,6 @@ def cmd_ringdown(args):
         return _report(proc.run())
 
 
-def analyze_file(path):
-    """Summary of a run file (dict): status, points, resonances (f_hz, q, alpha), M̃ summary."""
-    import numpy as np
-
-    from shaker_daq.storage import read_run
-
-    if Path(path).name == "prediction.h5" or _is_prediction(path):
-        return _analyze_prediction(path)
-    data = read_run(path)
-    out = {"file": str(path), "procedure": data.procedure, "status": data.status,
-           "message": data.message, "points": data.n_points, "plan": data.plan}
-    pts = data.points
-    if data.n_points and data.procedure == "EmptyCupCalibration" and "mass_total" in pts:
-        # F/a of the empty cup: M_c, frequency independent (no contents: no M̃ to summarise)
-        f, m = pts["frequency"], np.asarray(pts["mass_total"])
-        m_c = float(np.mean(m.real))
-        out["cup_mass"] = m_c
-        out["calibration"] = {
-            "f_min_hz": float(f.min()), "f_max_hz": float(f.max()), "cup_mass": m_c,
-            "cup_mass_std": float(np.std(m.real)),
-            "max_relative_deviation": float(np.max(np.abs(m - m_c)) / m_c), "units": "kg"}
-    elif data.n_points and "effective_mass" in pts:
-        f = pts["frequency"]
-        m = pts["effective_mass"]
-        o = np.argsort(f)
-        f, m = f[o], m[o]
-        k = int(np.argmax(np.abs(m)))
-        out["effective_mass"] = {
-            "f_min_hz": float(f[0]), "f_max_hz": float(f[-1]),
-            "low_frequency_M1": float(m[0].real), "peak_hz": float(f[k]),
-            "peak_abs": float(abs(m[k])), "max_M2": float(m.imag.max()),
-            "passive_fraction": float(np.mean(m.imag >= -1e-3 * np.abs(m))),
-            "cup_mass": float(data.settings.get("extra", {}).get("cup_mass", 0.0)),
-            "units": "kg"}
-    if data.n_points >= 5 and "accel_ref" in pts:
-        from shaker_daq.procedures import analyse_bar
-
-        out.update(analyse_bar(pts["frequency"], pts["accel_ref"]))
-    if data.procedure == "RingDown" and data.results:
-        out["ringdown"] = {k: data.results[k] for k in
-                           ("f_hz", "q", "alpha", "alpha_scan", "alpha_ratio")
-                           if k in data.results}
-        out["resonances"] = data.results.get("resonances", [])
-    return out
-
-
-def _is_prediction(path):
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as h5:
-            return "entry" in h5 and "predicted" in h5["entry"] and "points" not in h5["entry"]
-    except OSError:
-        return False
-
-
-def _analyze_prediction(path):
-    import h5py
-
-    with h5py.File(path, "r") as h5:
-        res = h5["entry"]["results"]
-        pred = json.loads(res["prediction_json"].asstr()[()])
-        table = json.loads(res["table_json"].asstr()[()])
-    return {"file": str(path), "procedure": "Prediction", "status": "complete",
-            "resonances": pred.get("predicted", []), "measured": pred.get("measured", []),
-            "f0_hz": pred.get("f0_hz"), "q0": pred.get("q0"), "hinge": pred.get("hinge"),
-            "i1": pred.get("i1"), "table": table}
-
-
 def _unreadable(command, path, exc):
     """One line saying why `path` cannot be read and what to do; returns exit code 4."""
     text = str(exc)
@@ -560,6 +472,8 @@ def _unreadable(command, path, exc):
 
 
 def cmd_analyze(args):
+    from shaker_daq.report import analyze_file, plot_file, print_summary
+
     try:
         summary = analyze_file(args.file)
     except (OSError, KeyError, ValueError) as exc:
@@ -567,38 +481,14 @@ def cmd_analyze(args):
     if args.json:
         print(json.dumps(summary, indent=1, default=str))
     else:
-        print(f"{summary['file']}: {summary['procedure']} — {summary['status']}"
-              + (f" ({summary['message']})" if summary.get("message") else "")
-              + (f", {summary['points']} points" if "points" in summary else ""))
-        if "effective_mass" in summary:
-            em = summary["effective_mass"]
-            print(f"  M̃: {em['f_min_hz']:.0f}–{em['f_max_hz']:.0f} Hz, M1(low f) = "
-                  f"{em['low_frequency_M1'] * 1e3:.3f} g, peak |M̃| = {em['peak_abs'] * 1e3:.2f} "
-                  f"g at {em['peak_hz']:.0f} Hz, passive fraction "
-                  f"{em['passive_fraction']:.3f}")
-        if "calibration" in summary:
-            cal = summary["calibration"]
-            print(f"  M_c = {cal['cup_mass'] * 1e3:.4f} g (std {cal['cup_mass_std'] * 1e3:.2g} g"
-                  f", max deviation {cal['max_relative_deviation']:.2%} over "
-                  f"{cal['f_min_hz']:.0f}–{cal['f_max_hz']:.0f} Hz)")
-        if summary.get("procedure") == "Prediction":
-            print(f"  empty bar f0 = {summary['f0_hz']:.2f} Hz, Q0 = {summary['q0']:.1f}; hinge "
-                  f"xi = {summary['hinge']:.6g}, I1 = {summary['i1']:.3f}; predicted modes:")
-        _print_results("", {k: v for k, v in summary.items()
-                            if k in ("half_power", "half_power_error", "resonances",
-                                     "resonances_error", "warnings")})
-        if "ringdown" in summary and "alpha_scan" in summary["ringdown"]:
-            _print_results("", summary["ringdown"])
-        if summary.get("table"):
-            from shaker_daq.procedures import format_table
-            print(format_table(summary["table"]))
+        print_summary(summary)
     if args.plot:
         if summary.get("points") == 0:
             print(f"shaker-daq analyze: no plot: {args.file} holds no points (status "
                   f"{summary['status']}).", file=sys.stderr)
         else:
             try:
-                _plot_file(args.file, args.plot)
+                plot_file(args.file, args.plot)
             except Exception as exc:  # noqa: BLE001 - the summary above still stands
                 print(f"shaker-daq analyze: cannot plot {args.file}: {type(exc).__name__}: "
                       f"{exc}", file=sys.stderr)
@@ -606,40 +496,12 @@ def cmd_analyze(args):
     return EXIT_OK if summary["status"] == "complete" else STATUS_EXIT.get(summary["status"], 1)
 
 
-def _plot_file(path, png):
-    import h5py
-
-    from shaker_daq import plots
-    from shaker_daq.procedures import analyse_bar
-    from shaker_daq.storage import read_run
-
-    if _is_prediction(path):
-        s = _analyze_prediction(path)
-        plots.plot_modes(s["measured"], s["resonances"], png, f0_hz=s["f0_hz"])
-        print(f"wrote {png}")
-        return
-    data = read_run(path)
-    if data.procedure == "RingDown":
-        with h5py.File(path, "r") as h5:
-            ring = h5["entry"].get("ringdown_plot")
-            if ring is None:
-                raise ValueError(f"{path} holds no ring-down record (status {data.status}).")
-            t, x = ring["time"][()], ring["accel_bar"][()]
-        plots.plot_ringdown(t, x, png, fit=data.results or None,
-                            title=f"Ring-down at {data.plan['frequencies_hz'][0]:.1f} Hz")
-    elif "effective_mass" in data.points:
-        plots.plot_cup(data.points, png, cup_mass=data.settings.get("extra", {}).get("cup_mass"))
-    elif "accel_ref" in data.points:
-        res = analyse_bar(data.points["frequency"], data.points["accel_ref"])
-        plots.plot_bar([(Path(path).stem, data.points, res)], png)
-    print(f"wrote {png}")
-
-
 def cmd_resume(args):
-    from shaker_daq.procedures import resume
+    from shaker_daq.report import is_prediction_file
+    from shaker_daq.resume import resume
     from shaker_daq.storage import read_run
 
-    if _is_prediction(args.file):
+    if is_prediction_file(args.file):
         print(f"{args.file} holds a prediction (complete, not a run); nothing to resume.")
         return EXIT_OK
     try:

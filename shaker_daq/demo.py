@@ -19,17 +19,12 @@ from pathlib import Path
 import numpy as np
 
 from shaker_daq import plots
+from shaker_daq.bar import BarScan, RingDown
+from shaker_daq.cup import CupSweep, EmptyCupCalibration
 from shaker_daq.plans import AdaptivePlan, LinearPlan
-from shaker_daq.procedures import (
-    BarScan,
-    CupSweep,
-    EmptyCupCalibration,
-    Prediction,
-    RingDown,
-    Settings,
-    Station,
-    format_table,
-)
+from shaker_daq.prediction import Prediction, format_table
+from shaker_daq.settings import Settings
+from shaker_daq.station import Station
 from shaker_daq.storage import write_modes_file
 
 __all__ = ["run_demo", "DEMO_PLANS"]

@@ -2,7 +2,7 @@
 
 The run happens in a worker thread (:class:`RunWorker` moved to a ``QThread``): the window
 never freezes, points arrive through a queued signal, and pause / abort go through the
-procedure's thread-safe :class:`~shaker_daq.procedures.RunControl`. Works offscreen
+procedure's thread-safe :class:`~shaker_daq.control.RunControl`. Works offscreen
 (``QT_QPA_PLATFORM=offscreen``); :meth:`Panel.save_screenshot` writes a PNG
 (``shaker-daq panel --screenshot FILE.png`` for headless use).
 """
@@ -17,12 +17,19 @@ import numpy as np
 import pyqtgraph as pg
 from PySide6 import QtCore, QtWidgets
 
+from shaker_daq.bar import BarScan
+from shaker_daq.control import RunControl
+from shaker_daq.cup import CupSweep
 from shaker_daq.plans import make_plan
-from shaker_daq.procedures import BarScan, CupSweep, RunControl, Settings, Station
+from shaker_daq.settings import Settings
+from shaker_daq.station import Station
+from simulators.scenes import SCENES as SCENE_REGISTRY
 
 __all__ = ["Panel", "RunWorker", "main"]
 
-SCENES = ("granular", "empty", "liquid", "viscous")
+#: The virtual rig's quick scenes (:data:`simulators.scenes.SCENES`), the granular one first.
+SCENES = tuple(sorted((n for n, s in SCENE_REGISTRY.items() if s.quick),
+                      key=lambda n: (n != "granular", n)))
 PROCEDURES = ("Cup sweep", "Bar scan")
 
 

@@ -1,6 +1,6 @@
 """Frequency plans as data, separate from their execution (STYLE.md item 6).
 
-A plan says *which* frequencies to visit; an engine (:mod:`shaker_daq.procedures`) visits them.
+A plan says *which* frequencies to visit; an engine (:mod:`shaker_daq.engine`) visits them.
 Every plan answers the same two questions:
 
 ``plan.initial()``
@@ -33,6 +33,7 @@ import math
 
 import numpy as np
 
+from analysis.resonances import peaks as power_peaks
 from instruments.generator import FREQUENCY_RANGE
 
 __all__ = [
@@ -319,64 +320,12 @@ class AdaptivePlan(Plan):
 
     # -- refinement --------------------------------------------------------------------------
     def peaks(self, freq_hz, response):
-        """Analyse the data so far: a list of dicts (f0, width, f1, f2, inside, resolved)."""
-        from scipy.signal import find_peaks
-
-        f = np.asarray(freq_hz, dtype=float)
-        r = np.asarray(response)
-        order = np.argsort(f, kind="stable")
-        f, r = f[order], r[order]
-        p = np.abs(r) ** 2 / f**2
-        if len(f) < 3 or not np.all(np.isfinite(p)) or p.max() <= 0:
-            return []
-        idx, _ = find_peaks(p, prominence=self.prominence * p.max())
-        found = []
-        for i in idx:
-            found.append(self._describe_peak(f, p, int(i)))
-        # merge peaks whose half-power bands overlap: keep the higher
-        found.sort(key=lambda d: -d["p"])
-        kept = []
-        for d in found:
-            if all(abs(d["f0"] - k["f0"]) > 0.5 * (d["width"] + k["width"]) for k in kept):
-                kept.append(d)
-        kept.sort(key=lambda d: d["f0"])
-        return kept
-
-    def _describe_peak(self, f, p, i):
-        half = 0.5 * p[i]
-        j = i
-        while j > 0 and p[j - 1] > half:
-            j -= 1
-        f1 = None if j == 0 else f[j - 1] + (half - p[j - 1]) * (f[j] - f[j - 1]) / (p[j] - p[j - 1])
-        k = i
-        while k < len(f) - 1 and p[k + 1] > half:
-            k += 1
-        f2 = None if k == len(f) - 1 else f[k] + (half - p[k]) * (f[k + 1] - f[k]) / (p[k + 1] - p[k])
-        # quadratic through 1/P at the three samples about the maximum (exact for a Lorentzian)
-        f0q = wq = None
-        if 0 < i < len(f) - 1:
-            x = f[i - 1:i + 2] - f[i]
-            y = 1.0 / p[i - 1:i + 2]
-            c2, c1, c0 = np.polyfit(x, y, 2)
-            if c2 > 0:
-                xm = -c1 / (2 * c2)
-                ymin = c0 - c1**2 / (4 * c2)
-                if ymin > 0 and x[0] < xm < x[2]:
-                    f0q = f[i] + xm
-                    wq = 2.0 * math.sqrt(ymin / c2)
-        coarse = j == i or k == i  # a crossing lies in the gap next to the maximum
-        if f1 is not None and f2 is not None and not (coarse and wq is not None):
-            width, f0 = f2 - f1, 0.5 * (f1 + f2)
-        elif wq is not None:
-            width, f0 = wq, f0q
-            f1, f2 = f0 - width / 2, f0 + width / 2
-        else:
-            gaps = np.diff(f)[max(i - 1, 0):i + 1]
-            width, f0 = float(gaps.min()), f[i]
-            f1, f2 = f0 - width / 2, f0 + width / 2
-        inside = int(np.count_nonzero((f >= f1) & (f <= f2)))
-        return {"f0": float(f0), "width": float(width), "f1": float(f1), "f2": float(f2),
-                "inside": inside, "resolved": inside >= self.points_per_width, "p": float(p[i])}
+        """Analyse the data so far: a list of dicts (f0, width, f1, f2, inside, resolved, p),
+        from the one peak description of :func:`analysis.resonances.peaks`."""
+        return [{"f0": d.f_hz, "width": d.width_hz, "f1": d.f_low_hz, "f2": d.f_high_hz,
+                 "inside": d.inside, "resolved": d.inside >= self.points_per_width,
+                 "p": d.p_peak}
+                for d in power_peaks(freq_hz, response, prominence=self.prominence)]
 
     def next(self, freq_hz, response):
         """The next refinement batch (see the class docstring); empty when every peak is resolved.

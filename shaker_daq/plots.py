@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from analysis.resonances import power  # noqa: E402
+
 __all__ = ["plot_cup", "plot_bar", "plot_modes", "plot_ringdown"]
 
 
@@ -30,7 +32,7 @@ def plot_cup(filled, path, *, empty=None, cup_mass=None, log_x=False, title=None
     Parameters
     ----------
     filled : dict
-        Points of a :class:`~shaker_daq.procedures.CupSweep` (``frequency``, ``force``,
+        Points of a :class:`~shaker_daq.cup.CupSweep` (``frequency``, ``force``,
         ``accel``, ``drive``, ``mass_total``, ...).
     empty : dict, optional
         Points of the empty-cup calibration (dashed).
@@ -86,12 +88,12 @@ def plot_bar(scans, path, *, title=None):
     ----------
     scans : list of (label, points, results)
         One row per scan (e.g. empty and loaded bar); `results` from
-        :func:`~shaker_daq.procedures.analyse_bar` (``half_power``, ``resonances``).
+        :func:`~analysis.bar_scan.analyse_bar` (``half_power``, ``resonances``).
     """
     fig, ax = plt.subplots(len(scans), 2, figsize=(10, 3.6 * len(scans)), squeeze=False)
     for row, (label, pts, res) in enumerate(scans):
         f, a, d = _sorted(pts, "accel_bar", "drive_bar")
-        P = np.abs(a) ** 2 / (2 * np.pi * f) ** 2
+        P = power(f, a)
         scale = P.max() if P.max() > 0 else 1.0
         ax[row, 0].plot(f, P / scale, ".-", ms=2.5, lw=0.8, color="k")
         ph = _phase(a, d)

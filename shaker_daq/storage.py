@@ -22,7 +22,7 @@ Every dataset carries ``long_name`` and ``units``. Log axes carry both
 Complex quantities are complex datasets. After every point the datasets are resized, written,
 ``@points_done`` is raised and the file is flushed, so that a process killed at any moment
 (``kill -9``) leaves a readable file holding every finished point, with ``@status`` still
-``running``. :func:`read_run` reads a file back; :mod:`shaker_daq.procedures` resumes it.
+``running``. :func:`read_run` reads a file back; :mod:`shaker_daq.resume` resumes it.
 """
 
 import json
@@ -492,7 +492,7 @@ def read_run(path, raw=False):
 
 
 def write_modes_file(path, prediction):
-    """Write a :class:`~shaker_daq.procedures.Prediction` result as a NeXus file.
+    """Write a :class:`~shaker_daq.prediction.Prediction` result as a NeXus file.
 
     NXdata ``predicted`` (default) and ``measured``: Im f = −α/2π against Re f, with Q, α and
     the bar-like / grain-like mark of each mode; the table as JSON.

@@ -23,15 +23,14 @@ import functools
 import numpy as np
 import scipy.fft
 
+from analysis import paper
+from analysis.beams import Bar, CavityBar, loss_factor_for_q
 from simulators.media import CAVITY_DEPTH, CAVITY_RADIUS, EmptyMedium
 
 __all__ = ["VirtualBar", "paper_cavity_bar", "ringdown_response", "BAR_GEOMETRY"]
 
-#: The paper's bar (§`sec:resbar`, DESIGN.md): SI units.
-BAR_GEOMETRY = {
-    "length": 0.2032, "width": 0.0381, "thickness": 0.0318,
-    "density": 7830.0, "vc": 5800.0, "vs": 3100.0,
-}
+#: The paper's bar (§`sec:resbar`): `analysis.paper.BAR`.
+BAR_GEOMETRY = paper.BAR
 #: Decay exponent c·(P − T_rec) of the contour shift: wrap-around error e^(−18) ≈ 1.5e-8,
 #: round-off amplified by at most e^(18/4) ≈ 90 at the end of the record.
 _RINGDOWN_SHIFT = 18.0
@@ -93,17 +92,11 @@ def ringdown_response(transfer, omega_d, drive, sample_rate, n_samples, grid=Non
 
 
 @functools.lru_cache(maxsize=8)
-def paper_cavity_bar(f0_hz=3014.0, q0=1004.0):
-    """The paper's CavityBar with hinge calibrated to `f0_hz` and loss factor giving `q0`.
-
-    ``analysis.beams`` applies the loss factor η to every stiffness (E, μ and the hinge), so
-    each mode is ω = ω_lossless √(1 − iη) and Q = 1/(2 tan(θ/2)) with tan θ = η: hence
-    η = tan(2 arctan(1/(2Q₀))) (≈ 1/Q₀). The result is checked with ``CavityBar.modes``.
+def paper_cavity_bar(f0_hz=paper.BAR_F0_HZ, q0=paper.BAR_Q0):
+    """The paper's CavityBar with hinge calibrated to `f0_hz` and loss factor giving `q0`
+    (:func:`analysis.beams.loss_factor_for_q`); the result is checked with ``CavityBar.modes``.
     """
-    from analysis.beams import Bar, CavityBar
-
-    eta = float(np.tan(2 * np.arctan(1 / (2 * q0))))
-    bar = Bar(**BAR_GEOMETRY, loss_factor=eta)
+    bar = Bar(**BAR_GEOMETRY, loss_factor=loss_factor_for_q(q0))
     cbar = CavityBar(bar, CAVITY_RADIUS, CAVITY_DEPTH).calibrate_hinge(f0_hz)
     mode = _fundamental(cbar, 0.0, f0_hz)
     if abs(mode.f_hz / f0_hz - 1) > 1e-6 or abs(mode.q / q0 - 1) > 1e-6:

@@ -16,13 +16,14 @@ from __future__ import annotations
 import pyvisa
 
 from .faults import Faults
+from .scenes import SCENES as _REGISTRY
+from .scenes import make_lab
 from .visa_library import RigVisaLibrary
 
 __all__ = ["Rig", "open_rig", "SCENES"]
 
-#: Scene names accepted by :func:`open_rig`.
-SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
-_LAB_KEYS = ("noise", "cup", "shaker", "bar", "sensors", "clock")
+#: Scene names accepted by :func:`open_rig` (the registry is :data:`simulators.scenes.SCENES`).
+SCENES = tuple(_REGISTRY)
 
 
 class Rig:
@@ -88,17 +89,6 @@ class Rig:
 def _make_lab(scene: str, seed: int, **params):
     if scene not in SCENES:
         raise ValueError(f"`scene` must be one of {SCENES}, got {scene!r}.")
-    if scene == "granular-dem":
-        from .dem.medium import DEMMedium, default_dem_medium  # issue 6
-        from .lab import Lab
-
-        lab_kw = {k: params.pop(k) for k in _LAB_KEYS if k in params}
-        packing = params.pop("packing", None)
-        medium = (DEMMedium(packing, **params) if packing is not None
-                  else default_dem_medium(seed=seed, **params))
-        return Lab(seed=seed, medium=medium, **lab_kw)
-    from .scenes import make_lab
-
     return make_lab(scene, seed=seed, **params)
 
 

@@ -3,6 +3,8 @@
 import os
 from pathlib import Path
 
+from analysis import paper
+
 # indices into the kernels' float parameter vector P
 DT, E_STAR, G_STAR, BETA, GAMMA_T, MU, MU_ROLL = 0, 1, 2, 3, 4, 5, 6
 E_STAR_W, G_STAR_W, BETA_W, MU_W, MU_ROLL_W = 7, 8, 9, 10, 11
@@ -12,7 +14,7 @@ N_PARAMS = 19
 ROLL_OMEGA_C = 0.05
 
 # tungsten (the paper's grains) and aluminium (the cup)
-TUNGSTEN = {"young": 411e9, "poisson": 0.28, "density": 19300.0, "friction": 0.5}
+TUNGSTEN = {"young": 411e9, "poisson": 0.28, "density": paper.TUNGSTEN_DENSITY, "friction": 0.5}
 ALUMINIUM = {"young": 70e9, "poisson": 0.33, "friction": 0.5}
 
 # timestep as a fraction of the Rayleigh time, and the neighbour skin in diameters
@@ -28,8 +30,8 @@ SETTLE_KE = 1e-8
 SETTLE_FORCE = 1e-2
 
 # the cup of the paper: 2.54 cm diameter, 3.07 cm deep
-CUP_RADIUS = 0.0127
-CUP_HEIGHT = 0.0307
+CUP_RADIUS = paper.CAVITY_RADIUS
+CUP_HEIGHT = paper.CAVITY_DEPTH
 # real grains: equal-volume spheres of ≈ 164 µm diameter
 REAL_GRAIN_DIAMETER = 164e-6
 

@@ -210,3 +210,11 @@ def default_dem_medium(seed=0, n_particles=5000, **params):
     med = DEMMedium(packing, **params)
     _DEFAULT[key] = med
     return med
+
+
+def scene_medium(seed=0, packing=None, **params):
+    """The medium of the virtual rig's ``granular-dem`` scene: `packing` linearised, or by
+    default the cached 5 000-grain cup (:func:`default_dem_medium`)."""
+    if packing is not None:
+        return DEMMedium(packing, **params)
+    return default_dem_medium(seed=seed, **params)

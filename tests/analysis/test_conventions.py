@@ -9,8 +9,8 @@ the lower half plane (and decay at α = b/2m in a ring-down).
 import numpy as np
 import scipy.integrate
 
-from analysis.rational import continuation
 from analysis.phasors import demodulate, effective_mass
+from analysis.rational import continuation
 from analysis.resonances import Resonance, find_resonances
 from analysis.ringdown import ringdown_fit
 

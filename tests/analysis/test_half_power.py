@@ -125,7 +125,7 @@ def test_find_resonances_silent_when_resolved():
 
 
 def test_analyse_bar_records_warnings_instead_of_raising():
-    from shaker_daq.procedures import analyse_bar
+    from analysis.bar_scan import analyse_bar
 
     f = np.geomspace(2900.0, 3100.0, 30)
     with warnings.catch_warnings():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from analysis.rational import continuation
 from analysis.phasors import demodulate, effective_mass
+from analysis.rational import continuation
 from analysis.resonances import Resonance, find_resonances, half_power
 from analysis.ringdown import ringdown_fit
 

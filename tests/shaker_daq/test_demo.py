@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 
-from shaker_daq.procedures import RingDown, Station
+from shaker_daq import RingDown, Station
 
 
 def test_ringdown_empty_bar_matches_pi_f_over_q():
@@ -149,8 +149,8 @@ def _check_analyze(path, capsys):
 
 
 def test_log_plan_flags_the_frequency_axis(tmp_path):
+    from shaker_daq import BarScan
     from shaker_daq.plans import LogPlan
-    from shaker_daq.procedures import BarScan
 
     with Station.virtual("empty", seed=0) as st:
         res = BarScan(st, LogPlan(2900.0, 3100.0, 12), out=tmp_path / "b.h5").run()

@@ -6,8 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from shaker_daq.plans import AdaptivePlan, LinearPlan, ListPlan, LogPlan
-from shaker_daq.procedures import (
+from shaker_daq import (
     BarScan,
     CupSweep,
     EmptyCupCalibration,
@@ -15,6 +14,7 @@ from shaker_daq.procedures import (
     Settings,
     Station,
 )
+from shaker_daq.plans import AdaptivePlan, LinearPlan, ListPlan, LogPlan
 from shaker_daq.storage import read_run
 
 
@@ -197,7 +197,7 @@ def test_settle_includes_ring_up_time(station):
 def test_under_resolved_half_power_is_flagged():
     # a single mode 3014 Hz, Q 1004 (half-power width 3 Hz): 30 log-spaced points over
     # 2.9–3.1 kHz (step ≈ 7 Hz) against a 0.25 Hz step
-    from shaker_daq.procedures import analyse_bar
+    from analysis.bar_scan import analyse_bar
 
     w0 = 2 * np.pi * 3014.0
     for f, flagged in ((np.geomspace(2900.0, 3100.0, 30), True),

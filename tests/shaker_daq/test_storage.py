@@ -11,8 +11,8 @@ import h5py
 import numpy as np
 import pytest
 
+from shaker_daq import BarScan, CupSweep, Station, resume
 from shaker_daq.plans import LinearPlan, LogPlan
-from shaker_daq.procedures import BarScan, CupSweep, Station, resume
 from shaker_daq.storage import read_run
 
 
@@ -101,7 +101,7 @@ def test_raw_records_are_chunked_and_compressed(station, tmp_path):
 _CHILD = textwrap.dedent("""
     import sys
     from shaker_daq.plans import LinearPlan
-    from shaker_daq.procedures import CupSweep, Station
+    from shaker_daq import CupSweep, Station
     st = Station.virtual("granular", seed=5)
     def on_point(proc, i, values):
         print(i, flush=True)
@@ -156,8 +156,8 @@ def test_resume_cli_on_complete_file(station, tmp_path):
 
 
 def test_adaptive_run_interrupted_in_refinement_resumes_exactly(tmp_path):
+    from shaker_daq import RunControl
     from shaker_daq.plans import AdaptivePlan
-    from shaker_daq.procedures import RunControl
 
     def run(path, stop_at=None):
         ctl = RunControl()

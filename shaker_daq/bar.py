@@ -1,0 +1,166 @@
+"""Bar procedures (paper §`sec:resbar`): the frequency scan of the flex bar and its ring-down."""
+
+import math
+
+import numpy as np
+
+from analysis.bar_scan import analyse_bar, resonance_dicts
+from analysis.resonances import power
+from analysis.ringdown import ringdown_fit
+from shaker_daq import plans as _plans
+from shaker_daq.engine import BAR_CHANNELS, Procedure, _acq_limits, phase_deg
+from shaker_daq.settings import Settings
+from shaker_daq.storage import Quantity
+
+__all__ = ["BarScan", "RingDown"]
+
+
+class BarScan(Procedure):
+    """Frequency scan of the flex bar: a(ω), P ∝ |a|²/ω² (the dissipated power, Eq. `power`),
+    half-power f_R and Q, every complex resonance ω_R = 2π f_R − iα (Eq. `Q2`) by continuation
+    of 1/a + Muller (:func:`analysis.find_resonances`).
+
+    Parameters
+    ----------
+    contents : {"empty", "fill", None}
+        Operator action first (default None: the cavity as it is).
+
+    Notes
+    -----
+    The benders are driven from generator channel 2; a(ω) is referred to the phase of its
+    monitor, the acquisition input "drive_bar" (the stored ``accel_bar`` phasor is raw, the
+    ``phase`` quantity and the analysis use a/drive_bar).
+    """
+
+    name = "BarScan"
+    generator_channel = 2
+    channels = BAR_CHANNELS
+
+    def quantities(self):
+        return super().quantities() + [
+            Quantity("accel_bar_abs", "f8", "m/s^2", "|a| under the cavity"),
+            Quantity("power", "f8", "a.u.", "P = |a|²/ω² (dissipated power, arbitrary units)"),
+            Quantity("phase", "f8", "deg", "phase of a relative to the bender drive"),
+            Quantity("accel_ref", "c16", "m/s^2",
+                     "a referred to the drive phase: accel_bar · |drive|/drive"),
+        ]
+
+    def nxdata(self):
+        log = self.plan.kind == "log"  # flag the frequency axis as log (silx, NeXus)
+        return [
+            {"name": "power_plot", "signal": "power", "axes": "frequency", "log_x": log,
+             "title": "bar power P ∝ |a|²/ω²"},
+            {"name": "phase_plot", "signal": "phase", "axes": "frequency", "log_x": log,
+             "title": "accelerometer phase relative to the drive"},
+        ]
+
+    def derive(self, v):
+        a = complex(v["accel_bar"])  # Python complex: bit-identical on resume
+        drive = complex(v.get("drive_bar", 0))
+        ref = drive / abs(drive) if abs(drive) > 0 else 1.0
+        v.update(accel_bar_abs=abs(a), power=float(power(v["frequency"], a)),
+                 phase=phase_deg(a / ref),
+                 accel_ref=complex(a / ref))
+        return complex(a / ref)
+
+    def finish(self, points):
+        out = analyse_bar(points["frequency"], points["accel_ref"])
+        out["n_points"] = len(points["frequency"])
+        return out
+
+
+class RingDown(BarScan):
+    """Drive the bar at `frequency_hz` to steady state, switch the drive off, fit the decay.
+
+    The record is triggered by the generator's output switching off (trigger ``OUTPUT_OFF``)
+    and fitted by :func:`analysis.ringdown_fit`; α and f are compared with α = π f/Q of the
+    scan (`q_scan`; Eq. `Q2`: ω_R = 2π f_R − iα). Result keys: ``resonances`` (fit), ``alpha_scan`` (π f/Q), ``alpha_ratio``.
+
+    Parameters
+    ----------
+    frequency_hz : float
+        Drive frequency (a resonance of the scan).
+    q_scan : float, optional
+        The scan's Q at that resonance (for the comparison and the settle).
+    duration_s : float, optional
+        Record length; default 6 decay times π f/Q (or 0.5 s).
+    n_modes : int
+        Modes fitted.
+    """
+
+    name = "RingDown"
+
+    def __init__(self, station, frequency_hz, *, q_scan=None, duration_s=None, n_modes=1,
+                 **kw):
+        f = _plans._frequency("frequency_hz", frequency_hz)
+        if q_scan is not None and not (math.isfinite(q_scan) and q_scan > 0):
+            raise ValueError(f"`q_scan` must be a positive number, got {q_scan!r}.")
+        self.frequency_hz, self.q_scan = f, q_scan
+        if duration_s is None:
+            duration_s = 6.0 * q_scan / (math.pi * f) if q_scan else 0.5
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"`duration_s` must be positive, got {duration_s!r}.")
+        self.duration_s = float(duration_s)
+        if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
+                or n_modes < 1:
+            raise ValueError(f"`n_modes` must be an integer >= 1, got {n_modes!r}.")
+        self.n_modes = int(n_modes)
+        settings = kw.pop("settings", None) or Settings()
+        if isinstance(settings, dict):
+            settings = Settings.from_dict(settings)
+        if settings.q_hint is None and q_scan:
+            settings.q_hint = float(q_scan)
+        if settings.sample_rate_hz is None:
+            settings.sample_rate_hz = float(min(max(8 * f, 25600.0), 204800.0))
+        self.ring = None
+        super().__init__(station, _plans.ListPlan([f]), settings=settings, **kw)
+
+    def extra_settings(self):
+        return {"frequency_hz": self.frequency_hz, "q_scan": self.q_scan,
+                "duration_s": self.duration_s, "n_modes": self.n_modes}
+
+    def _loop(self, gen, acq, runfile, bar):
+        super()._loop(gen, acq, runfile, bar)
+        # steady state reached at the plan's single point: now the free decay
+        self.control.checkpoint()
+        fs = self.sample_rate_hz
+        n = int(min(max(256, round(self.duration_s * fs)), _acq_limits()[1][1]))
+        acq.record_length = n
+        self._length = n
+        acq.trigger_source = "OUTPUT_OFF"
+        acq.arm()
+        gen.channel(self.generator_channel).output = False
+        rec = acq.fetch(["accel_bar"])
+        acq.trigger_source = "IMMEDIATE"
+        gen.check_errors()
+        acq.check_errors()
+        self.ring = (np.asarray(rec.t, float), np.asarray(rec.data["accel_bar"], float))
+
+    def _extra_result(self):
+        return {"ring": self.ring} if self.ring is not None else {}
+
+    def _write_extra(self, runfile):
+        if self.ring is None:
+            return
+        t, x = self.ring
+        runfile.add_nxdata("ringdown_plot", {
+            "time": (t, "s", "time after the drive switched off"),
+            "accel_bar": (x, "m/s^2", "bar acceleration (free decay)")},
+            signal="accel_bar", axes="time", title="ring-down", default=True)
+
+    def finish(self, points):
+        t, x = self.ring
+        res = ringdown_fit(t, x, n_modes=self.n_modes)
+        out = {"resonances": resonance_dicts(res)}
+        if res:
+            best = min(res, key=lambda r: abs(r.f_hz - self.frequency_hz))
+            out["alpha"] = float(best.alpha)
+            out["f_hz"] = float(best.f_hz)
+            out["q"] = float(best.q)
+            if self.q_scan:
+                a_scan = math.pi * self.frequency_hz / self.q_scan
+                out["alpha_scan"] = a_scan
+                out["alpha_ratio"] = float(best.alpha / a_scan)
+        return out
+
+
