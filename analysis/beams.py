@@ -37,8 +37,9 @@ structure-borne sound*, Appendix A and §`sec:perth`.
 
 Examples
 --------
->>> bar = Bar(0.2032, 0.0381, 0.0318, 7830, 5800, 3100, loss_factor=1 / 1004)
->>> cbar = CavityBar(bar, 0.0127, 0.0307).calibrate_hinge(3014.0)
+>>> from analysis import paper                  # the paper's numbers (bar, cavity, f₀, Q₀)
+>>> bar = Bar(**paper.BAR, loss_factor=loss_factor_for_q(paper.BAR_Q0))
+>>> cbar = CavityBar(bar, **paper.CAVITY).calibrate_hinge(paper.BAR_F0_HZ)
 >>> mode = cbar.modes(0.1)[0]          # 100 g, frequency independent
 >>> round(mode.f_hz, 1), round(mode.q)
 (2846.9, 1004)
@@ -50,6 +51,8 @@ import warnings
 
 import numpy as np
 from scipy.optimize import brentq
+
+from analysis import paper
 
 #: βL of the fundamental free–free Euler–Bernoulli mode (root of cos βL cosh βL = 1).
 BETA_L_FREE_FREE = 4.730040744862704
@@ -270,12 +273,14 @@ class Bar(_Frozen):
     --------
     Table I, the no-cavity bar flexing across 3.81 cm (simple theory 4741 Hz, full 4260 Hz):
 
-    >>> bar = Bar(0.2032, 0.0305, 0.0381, 7830, 5800, 3100)
+    >>> from analysis import paper
+    >>> bar = Bar(**paper.BAR_NO_CAVITY)
     >>> round(bar.euler_bernoulli_frequency())
     4741
     """
 
-    def __init__(self, length, width, thickness, density, vc, vs, shear_coefficient=8 / 9,
+    def __init__(self, length, width, thickness, density, vc, vs,
+                 shear_coefficient=paper.TIMOSHENKO_K,
                  loss_factor=0.0):
         self.length = _positive("length", length)
         self.width = _positive("width", width)

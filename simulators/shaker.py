@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from analysis import paper
+
 __all__ = ["Cup", "Shaker", "CupRig", "ALUMINIUM_DENSITY"]
 
 ALUMINIUM_DENSITY = 2700.0
@@ -64,8 +66,8 @@ class Cup:
 
     outer_radius: float = 0.0225
     height: float = 0.042
-    cavity_radius: float = 0.0127
-    cavity_depth: float = 0.0307
+    cavity_radius: float = paper.CAVITY_RADIUS
+    cavity_depth: float = paper.CAVITY_DEPTH
     density: float = ALUMINIUM_DENSITY
     hardware_mass: float = 0.012
     wobble_hz: float = 6000.0
