@@ -146,10 +146,12 @@ def plot_file(path, png, echo=print):
         plots.plot_ringdown(t, x, png, fit=data.results or None,
                             title=f"Ring-down at {data.plan['frequencies_hz'][0]:.1f} Hz")
     elif "effective_mass" in data.points:
-        plots.plot_cup(data.points, png, cup_mass=data.settings.get("extra", {}).get("cup_mass"))
+        plots.plot_cup(data.points, png, cup_mass=data.settings.get("extra", {}).get("cup_mass"),
+                       log_x=data.plan.get("kind") == "log")
     elif "accel_ref" in data.points:
         res = analyse_bar(data.points["frequency"], data.points["accel_ref"])
-        plots.plot_bar([(Path(path).stem, data.points, res)], png)
+        plots.plot_bar([(Path(path).stem, data.points, res)], png,
+                       log_x=data.plan.get("kind") == "log")
     echo(f"wrote {png}")
 
 
