@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import time
 
 import numpy as np
 import pyqtgraph as pg
@@ -31,6 +32,37 @@ __all__ = ["Panel", "RunWorker", "main"]
 SCENES = tuple(sorted((n for n, s in SCENE_REGISTRY.items() if s.quick),
                       key=lambda n: (n != "granular", n)))
 PROCEDURES = ("Cup sweep", "Bar scan")
+
+
+def new_run_path(folder=None):
+    """A run file name that does not exist yet: ``shaker-daq-panel-YYYYmmdd-HHMMSS[-n].h5``."""
+    folder = folder or tempfile.gettempdir()
+    stem = f"shaker-daq-panel-{time.strftime('%Y%m%d-%H%M%S')}"
+    path, n = os.path.join(folder, stem + ".h5"), 1
+    while os.path.exists(path):
+        path, n = os.path.join(folder, f"{stem}-{n}.h5"), n + 1
+    return path
+
+
+class PlainAxis(pg.AxisItem):
+    """An axis in one fixed unit (no automatic SI prefix or ×10ⁿ scale), black, with plain
+    numbers (6, 8, 10, 20) as tick labels on a log scale."""
+
+    def __init__(self, orientation):
+        super().__init__(orientation)
+        self.enableAutoSIPrefix(False)
+        self.setPen("k")
+        self.setTextPen("k")
+
+    def tickStrings(self, values, scale, spacing):  # noqa: N802 - pyqtgraph's name
+        if self.logMode:
+            v = 10.0 ** np.asarray(values, float)
+            if len(values) > 1 and np.ptp(values) > 1.0:
+                # more than a decade: label 1, 2 and 5 × 10ⁿ only, so the labels do not overlap
+                keep = np.isin(np.round(v / 10.0 ** np.floor(np.log10(v) + 1e-9), 6), (1, 2, 5))
+                return [f"{x:.4g}" if k else "" for x, k in zip(v, keep, strict=True)]
+            return [f"{x:.4g}" for x in v]
+        return super().tickStrings(values, scale, spacing)
 
 
 class RunWorker(QtCore.QObject):
@@ -150,13 +182,12 @@ class Panel(QtWidgets.QMainWindow):
         self.amp_spin.setSuffix(" Vpp")
         form.addRow("amplitude", self.amp_spin)
         self.cup_mass_spin = QtWidgets.QDoubleSpinBox()
-        self.cup_mass_spin.setDecimals(5)
-        self.cup_mass_spin.setRange(0.0, 10.0)
-        self.cup_mass_spin.setValue(0.15035)
-        self.cup_mass_spin.setSuffix(" kg")
+        self.cup_mass_spin.setDecimals(2)
+        self.cup_mass_spin.setRange(0.0, 10000.0)
+        self.cup_mass_spin.setValue(150.35)
+        self.cup_mass_spin.setSuffix(" g")
         form.addRow("M_c", self.cup_mass_spin)
-        self.out_edit = QtWidgets.QLineEdit(os.path.join(tempfile.gettempdir(),
-                                                         "shaker-daq-panel.h5"))
+        self.out_edit = QtWidgets.QLineEdit(new_run_path())
         form.addRow("file", self.out_edit)
         buttons = QtWidgets.QHBoxLayout()
         self.start_button = QtWidgets.QPushButton("Start")
@@ -187,27 +218,34 @@ class Panel(QtWidgets.QMainWindow):
     def _make_plots(self):
         pen = pg.mkPen("k", width=1.5)
         sym = dict(symbol="o", symbolSize=4, symbolBrush="k", symbolPen=None)
+        self.axes = []
 
         def add(row, col, title, ylabel, log_y=False):
-            p = self.plots.addPlot(row=row, col=col, title=title)
-            p.setLabel("bottom", "frequency", units="Hz")
+            p = self.plots.addPlot(row=row, col=col, title=title,
+                                   axisItems={"left": PlainAxis("left"),
+                                              "bottom": PlainAxis("bottom")})
+            p.setTitle(title, color="k")
+            p.setLabel("bottom", "frequency (Hz)")
             p.setLabel("left", ylabel)
-            p.showGrid(x=True, y=True, alpha=0.3)
-            if log_y:
-                p.setLogMode(y=True)
+            p.showGrid(x=True, y=True, alpha=0.15)
+            p.setLogMode(y=log_y)
+            self.axes.append(p)
             return p.plot([], [], pen=pen, **sym)
 
         self.curves = {
-            "force": add(0, 0, "|F|", "N", log_y=True),
-            "accel": add(0, 1, "|a|", "m/s²", log_y=True),
-            "m1": add(1, 0, "M₁ = Re M̃", "kg"),
-            "m2": add(1, 1, "M₂ = Im M̃", "kg"),
-            "bar": add(2, 0, "bar response P ∝ |a|²/ω²", "a.u."),
+            "force": add(0, 0, "force on the cup", "|F| (N)", log_y=True),
+            "accel": add(0, 1, "cup acceleration", "|a| (m/s²)", log_y=True),
+            "m1": add(1, 0, "M₁ = Re M̃ (Eq. def)", "M₁ (g)"),
+            "m2": add(1, 1, "M₂ = Im M̃ (Eq. def)", "M₂ (g)"),
+            "bar": add(2, 0, "bar response (Eq. power)", "P ∝ |a|²/ω² (dB re peak)"),
+            "bar_abs": add(2, 1, "bar acceleration under the cavity", "|a| (m/s²)",
+                           log_y=True),
         }
-        self.bar_phase = self.plots.addPlot(row=2, col=1, title="|a| under the bar's cavity")
-        self.bar_phase.setLabel("bottom", "frequency", units="Hz")
-        self.bar_phase.showGrid(x=True, y=True, alpha=0.3)
-        self.curves["bar_abs"] = self.bar_phase.plot([], [], pen=pen, **sym)
+
+    def _set_log_x(self, log_x):
+        """A log frequency axis on every plot for a log plan, linear otherwise."""
+        for p in self.axes:
+            p.setLogMode(x=log_x)
 
     # -- state -----------------------------------------------------------------------------
     def _rig_changed(self, *_):
@@ -251,7 +289,7 @@ class Panel(QtWidgets.QMainWindow):
         cfg = {"procedure": self.proc_combo.currentText(), "plan": self.plan_combo.currentText(),
                "start": self.start_spin.value(), "stop": self.stop_spin.value(),
                "points": self.points_spin.value(), "amplitude": self.amp_spin.value(),
-               "cup_mass": self.cup_mass_spin.value(), "seed": self.seed_spin.value(),
+               "cup_mass": self.cup_mass_spin.value() * 1e-3, "seed": self.seed_spin.value(),
                "out": self.out_edit.text() or None}
         if text.startswith("VISA"):
             cfg["generator"] = self.gen_edit.text().strip()
@@ -277,6 +315,7 @@ class Panel(QtWidgets.QMainWindow):
             return
         for v in self.data.values():
             v.clear()
+        self._set_log_x(cfg["plan"] == "log")
         self._refresh()
         self.result = None
         self.control = RunControl()
@@ -327,18 +366,23 @@ class Panel(QtWidgets.QMainWindow):
         if len(f) and not np.all(np.isnan(col("force").real)):
             self.curves["force"].setData(f, np.abs(col("force")))
             self.curves["accel"].setData(f, np.abs(col("accel")))
-            m = col("effective_mass")
+            m = col("effective_mass") * 1e3  # kg → g
             self.curves["m1"].setData(f, m.real)
             self.curves["m2"].setData(f, m.imag)
         elif not len(f):
             for c in self.curves.values():
                 c.setData([], [])
         if len(f) and not np.all(np.isnan(col("accel_bar").real)):
-            self.curves["bar"].setData(f, np.asarray(self.data["power"], float)[o])
+            p = np.asarray(self.data["power"], float)[o]
+            ref = np.nanmax(p) if np.nanmax(p) > 0 else 1.0
+            self.curves["bar"].setData(f, 10 * np.log10(np.maximum(p / ref, 1e-8)))
             self.curves["bar_abs"].setData(f, np.abs(col("accel_bar")))
         self.count_label.setText(f"{len(f)} points")
 
     def _finish_thread(self):
+        out = self.out_edit.text()
+        if out and os.path.exists(out):  # the next run goes to a new file
+            self.out_edit.setText(new_run_path(os.path.dirname(out) or os.curdir))
         if self.thread is not None:
             self.thread.quit()
             self.thread.wait(10000)
@@ -378,10 +422,38 @@ class Panel(QtWidgets.QMainWindow):
         super().closeEvent(event)
 
 
+#: Qt platforms that need no display server.
+HEADLESS_PLATFORMS = ("offscreen", "minimal", "vnc", "linuxfb", "eglfs")
+
+
+def no_display_reason(environ=None):
+    """Why Qt cannot open a window here (a one-line message), or None when it can.
+
+    On Linux Qt needs an X11 or Wayland display, or a headless platform plugin
+    (``QT_QPA_PLATFORM=offscreen``); without one it aborts the process (SIGABRT) when the
+    application object is created, so this is checked first.
+    """
+    env = os.environ if environ is None else environ
+    if not sys.platform.startswith("linux"):
+        return None
+    platform = env.get("QT_QPA_PLATFORM", "").split(":", 1)[0]
+    if platform in HEADLESS_PLATFORMS or env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"):
+        return None
+    return ("no display: DISPLAY and WAYLAND_DISPLAY are unset; run it in a desktop session, "
+            "or headless with QT_QPA_PLATFORM=offscreen or --screenshot FILE.png")
+
+
 def main(scene="granular", seed=0, screenshot=None, points=60):
-    """Open the panel; with `screenshot`, run a short sweep headless, save a PNG and exit."""
+    """Open the panel; with `screenshot`, run a short sweep headless, save a PNG and exit.
+
+    Returns the exit code: 2 (with a one-line message on stderr) when there is no display.
+    """
     if screenshot:
         os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    reason = no_display_reason()
+    if reason and QtWidgets.QApplication.instance() is None:
+        print(f"shaker-daq panel: {reason}", file=sys.stderr)
+        return 2
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(sys.argv[:1])
     panel = Panel(scene=scene, seed=seed)
     panel.show()
