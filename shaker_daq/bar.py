@@ -34,6 +34,7 @@ class BarScan(Procedure):
 
     name = "BarScan"
     generator_channel = 2
+    drive_channel = "drive_bar"
     channels = BAR_CHANNELS
 
     def quantities(self):
@@ -74,12 +75,16 @@ class RingDown(BarScan):
 
     The record is triggered by the generator's output switching off (trigger ``OUTPUT_OFF``)
     and fitted by :func:`analysis.ringdown_fit`; α and f are compared with α = π f/Q of the
-    scan (`q_scan`; Eq. `Q2`: ω_R = 2π f_R − iα). Result keys: ``resonances`` (fit), ``alpha_scan`` (π f/Q), ``alpha_ratio``.
+    scan (`q_scan`; Eq. `Q2`: ω_R = 2π f_R − iα). Result keys: ``resonances`` (fit),
+    ``alpha_scan`` (π f/Q), ``alpha_ratio``.
 
     Parameters
     ----------
-    frequency_hz : float
-        Drive frequency (a resonance of the scan).
+    frequency_hz : float, optional
+        Drive frequency (a resonance of a scan).
+    scan : Plan, optional
+        Instead of `frequency_hz`: run a :class:`BarScan` on this plan first, into the entry
+        ``scan`` of the same file, and ring down its strongest resonance (its Q is `q_scan`).
     q_scan : float, optional
         The scan's Q at that resonance (for the comparison and the settle).
     duration_s : float, optional
@@ -90,34 +95,70 @@ class RingDown(BarScan):
 
     name = "RingDown"
 
-    def __init__(self, station, frequency_hz, *, q_scan=None, duration_s=None, n_modes=1,
-                 **kw):
-        f = _plans._frequency("frequency_hz", frequency_hz)
-        if q_scan is not None and not (math.isfinite(q_scan) and q_scan > 0):
-            raise ValueError(f"`q_scan` must be a positive number, got {q_scan!r}.")
-        self.frequency_hz, self.q_scan = f, q_scan
-        if duration_s is None:
-            duration_s = 6.0 * q_scan / (math.pi * f) if q_scan else 0.5
-        if not (math.isfinite(duration_s) and duration_s > 0):
+    def __init__(self, station, frequency_hz=None, *, q_scan=None, duration_s=None,
+                 n_modes=1, scan=None, **kw):
+        if (frequency_hz is None) == (scan is None):
+            raise ValueError("give `frequency_hz` or `scan` (a plan whose strongest resonance "
+                             "sets it), one of them.")
+        if scan is not None and not isinstance(scan, _plans.Plan):
+            raise ValueError(f"`scan` must be a shaker_daq.plans.Plan, got "
+                             f"{type(scan).__name__}.")
+        if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
             raise ValueError(f"`duration_s` must be positive, got {duration_s!r}.")
-        self.duration_s = float(duration_s)
         if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) \
                 or n_modes < 1:
             raise ValueError(f"`n_modes` must be an integer >= 1, got {n_modes!r}.")
         self.n_modes = int(n_modes)
+        self.scan, self._duration_arg = scan, duration_s
         settings = kw.pop("settings", None) or Settings()
         if isinstance(settings, dict):
             settings = Settings.from_dict(settings)
-        if settings.q_hint is None and q_scan:
-            settings.q_hint = float(q_scan)
-        if settings.sample_rate_hz is None:
-            settings.sample_rate_hz = float(min(max(8 * f, 25600.0), 204800.0))
+        self._base_settings = settings
+        # before the scan: its highest frequency stands in, for the sampling checks
+        f = scan.bounds[1] if frequency_hz is None else frequency_hz
         self.ring = None
-        super().__init__(station, _plans.ListPlan([f]), settings=settings, **kw)
+        super().__init__(station, _plans.ListPlan([f]), settings=self._tune(f, q_scan), **kw)
+        if scan is not None:
+            self.prelude = BarScan(station, scan, settings=settings, out=self.out,
+                                   contents=self.contents, control=self.control,
+                                   progress=self.progress, sample=kw.get("sample"),
+                                   overwrite=self.overwrite)
+            self.prelude.entry = "scan"
+            self.contents = None  # the scan did the operator's action
+            self.frequency_hz = None
+
+    def _tune(self, frequency_hz, q_scan):
+        """Set the drive frequency and Q; return the settings derived for them."""
+        f = _plans._frequency("frequency_hz", frequency_hz)
+        if q_scan is not None and not (math.isfinite(q_scan) and q_scan > 0):
+            raise ValueError(f"`q_scan` must be a positive number, got {q_scan!r}.")
+        self.frequency_hz, self.q_scan = f, q_scan
+        duration = self._duration_arg
+        self.duration_s = float(duration if duration is not None
+                                else 6.0 * q_scan / (math.pi * f) if q_scan else 0.5)
+        settings = self._base_settings
+        if settings.q_hint is None and q_scan:
+            settings = settings.replace(q_hint=float(q_scan))
+        if settings.sample_rate_hz is None:
+            settings = settings.replace(sample_rate_hz=float(min(max(8 * f, 25600.0), 204800.0)))
+        return settings
+
+    def take_prelude(self, result):
+        found = result.results.get("resonances") or []
+        if not found:
+            lo, hi = self.scan.bounds
+            raise ValueError(f"the scan found no resonance in {lo:g}–{hi:g} Hz; give "
+                             "`frequency_hz`.")
+        best = max(found, key=lambda r: r.get("peak_power", 0))
+        self.settings = self._tune(best["f_hz"], best["q"])
+        self.plan = _plans.ListPlan([self.frequency_hz])
+        self._check_sampling()
 
     def extra_settings(self):
         return {"frequency_hz": self.frequency_hz, "q_scan": self.q_scan,
-                "duration_s": self.duration_s, "n_modes": self.n_modes}
+                "duration_s": self.duration_s if self.frequency_hz else self._duration_arg,
+                "n_modes": self.n_modes,
+                "scan": None if self.scan is None else self.scan.to_dict()}
 
     def _loop(self, gen, acq, runfile, bar):
         super()._loop(gen, acq, runfile, bar)

@@ -7,8 +7,12 @@ overrides them, and flags given on the command line override both. Keys are the 
 names with ``-`` or ``_`` (``start = 100``, ``plan = "log"``, ``sample_rate_hz = 51200``).
 
 Exit codes: 0 complete; 1 the run failed (instrument fault, timeout, lost connection); 2 bad
-input (refused before any instrument moved); 3 aborted (operator or safety interlock);
-4 a file that cannot be read.
+input (refused before any instrument moved); 3 aborted (operator, SIGINT/SIGTERM or safety
+interlock); 4 a file that cannot be read.
+
+While a run goes, SIGINT (Ctrl-C) and SIGTERM ask its :class:`~shaker_daq.control.RunControl`
+to abort: the run stops between points, switches the outputs off and marks its file
+``aborted`` (exit 3).
 """
 
 import os
@@ -22,10 +26,11 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from shaker_daq.control import Aborted  # noqa: E402
+from shaker_daq.control import Aborted, RunControl, abort_on_signals  # noqa: E402
 from shaker_daq.plans import AdaptivePlan, LinearPlan, make_plan  # noqa: E402
 from simulators.scenes import SCENES as SCENE_REGISTRY  # noqa: E402
 
@@ -66,10 +71,11 @@ def _plan_options(p, start, stop, points, plan="lin"):
                         "refinement of each resonance to 10 points per half-power width")
     g.add_argument("--start", type=float, default=start, help="start frequency, Hz")
     g.add_argument("--stop", type=float, default=stop, help="stop frequency, Hz")
-    g.add_argument("--points", type=int, default=points, help="number of points (coarse "
-                   "points for adaptive)")
+    g.add_argument("--points", type=int, default=None, help=f"number of points (coarse "
+                   f"points for adaptive; default {points})")
     g.add_argument("--step", type=float, default=None,
                    help="step in Hz for a lin plan (instead of --points)")
+    p.set_defaults(default_points=points)
 
 
 def _run_options(p):
@@ -130,8 +136,9 @@ def build_parser():
     _run_options(p)
     p.add_argument("--cup-mass", type=float, default=None,
                    help="M_c in kg (default: run an empty-cup calibration first)")
-    p.add_argument("--calibration-points", type=int, default=100,
-                   help="points of the empty-cup calibration")
+    p.add_argument("--calibration-points", type=int, default=None,
+                   help="points of the empty-cup calibration (default 100; it is stored in "
+                        "the sweep's file, entry /calibration)")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
 
@@ -163,6 +170,10 @@ def build_parser():
 
     p = sub.add_parser("resume", help="continue an incomplete run from its first missing point")
     p.add_argument("file", help="HDF5 run file")
+    p.add_argument("--max-drive", type=float, default=None,
+                   help="new interlock limit: max drive, Vpp (recorded in the file)")
+    p.add_argument("--max-accel", type=float, default=None,
+                   help="new interlock limit: max acceleration amplitude, m/s^2 (recorded)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
@@ -181,12 +192,21 @@ def build_parser():
 # -------------------------------------------------------------------------------------------
 def _load_config(path, command, parser):
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise UsageError(f"--config: no such file {path!r}.") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"--config {path}: not a UTF-8 TOML file (byte {exc.start} is not "
+                         "UTF-8).") from None
+    except OSError as exc:
+        raise UsageError(f"--config {path}: cannot read it ({exc.strerror or exc}).") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"--config {path}: not valid TOML ({exc}).") from None
+    tables = sorted(k for k, v in data.items() if isinstance(v, dict) and k not in COMMANDS)
+    if tables:
+        raise UsageError(f"--config {path}: unknown table(s) "
+                         f"{', '.join(f'[{t}]' for t in tables)}; a table is named after a "
+                         f"command: {', '.join(f'[{c}]' for c in COMMANDS)}.")
     values = {k: v for k, v in data.items() if not isinstance(v, dict)}
     values.update(data.get(command, {}) or {})
     return {k.replace("-", "_"): v for k, v in values.items()}
@@ -263,10 +283,17 @@ def _prompt_operator(action):
 def _plan(args):
     from shaker_daq.engine import _generator_range
 
+    if args.step is not None:
+        if args.plan != "lin":
+            raise UsageError(f"--step is for --plan lin (got --plan {args.plan}); give "
+                             "--points instead.")
+        if args.points is not None:
+            raise UsageError(f"--points {args.points} and --step {args.step:g} conflict: give "
+                             "one of them.")
+    points = args.points if args.points is not None else (
+        None if args.step is not None else args.default_points)
     try:
-        plan = make_plan(args.plan, args.start, args.stop,
-                         None if (args.step is not None and args.plan == "lin") else args.points,
-                         step_hz=args.step)
+        plan = make_plan(args.plan, args.start, args.stop, points, step_hz=args.step)
         return plan.check_range(*_generator_range())
     except ValueError as exc:
         raise UsageError(f"bad plan: {exc}") from None
@@ -303,6 +330,16 @@ def _sample(args):
     return {k: v for k, v in fields.items() if v is not None}
 
 
+def _probe_folder(flag, path, folder):
+    """Create and remove a file in `folder` (the only sure test that it can be written)."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".shaker-daq-probe-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{flag} {path}: cannot write in {folder} "
+                         f"({exc.strerror or exc}).") from None
+
+
 def _outputs(args, *paths):
     """Refuse output files that cannot be written or would replace a run (before any I/O)."""
     for path in map(Path, paths):
@@ -311,8 +348,7 @@ def _outputs(args, *paths):
         folder = path.parent
         if not folder.is_dir():
             raise UsageError(f"--out {path}: no folder {folder}; create it first.")
-        if not os.access(folder, os.W_OK):
-            raise UsageError(f"--out {path}: cannot write in {folder} (permission denied).")
+        _probe_folder("--out", path, folder)
         if path.exists() and not args.overwrite:
             raise UsageError(f"--out {path} exists (an earlier run); give another --out, "
                              f"continue it with `shaker-daq resume {path}`, or add --overwrite.")
@@ -327,6 +363,11 @@ def _contents(args, default):
 def _report(result, echo=print):
     from shaker_daq.report import print_results
 
+    pre = result.extra.get("prelude")
+    if pre is not None:
+        _report(pre, echo)
+        if not pre.ok:
+            return STATUS_EXIT.get(pre.status, EXIT_FAILED)
     echo(f"{result.procedure}: {result.status}"
          + (f" — {result.message}" if result.message else "")
          + f" ({result.n_points} points, {result.wall_time_s:.1f} s)"
@@ -357,8 +398,7 @@ def cmd_demo(args):
     except OSError as exc:
         raise UsageError(f"--out {args.out}: cannot create the output folder "
                          f"({exc.strerror or exc}).") from None
-    if not os.access(args.out, os.W_OK):
-        raise UsageError(f"--out {args.out}: cannot write in this folder (permission denied).")
+    _probe_folder("--out", args.out, args.out)
 
     def echo(*a):  # flushed: stage lines keep their order beside stderr in a piped log
         print(*a, flush=True)
@@ -370,31 +410,26 @@ def cmd_demo(args):
 
 
 def cmd_sweep(args):
-    from shaker_daq.cup import CupSweep, EmptyCupCalibration
+    from shaker_daq.cup import CupSweep
 
     plan = _plan(args)
     settings = _settings(args)
     sample = _sample(args)
-    if args.calibration_points < 2:
-        raise UsageError(f"--calibration-points must be at least 2, got "
-                         f"{args.calibration_points}.")
+    if args.cup_mass is not None and args.calibration_points is not None:
+        raise UsageError(f"--cup-mass {args.cup_mass:g} and --calibration-points "
+                         f"{args.calibration_points} conflict: a sweep either uses M_c or "
+                         "measures it first.")
+    n_cal = 100 if args.calibration_points is None else args.calibration_points
+    if n_cal < 2:
+        raise UsageError(f"--calibration-points must be at least 2, got {n_cal}.")
     out = args.out or "sweep.h5"
-    cal_out = str(Path(out).with_name(Path(out).stem + "_empty_cup.h5"))
-    _outputs(args, out, *([cal_out] if args.cup_mass is None else []))
+    _outputs(args, out)
+    cal = None if args.cup_mass is not None else LinearPlan(*plan.bounds, n_cal)
     with _station(args) as st:
-        cup_mass = args.cup_mass
-        if cup_mass is None:
-            cal = EmptyCupCalibration(st, LinearPlan(plan.bounds[0], plan.bounds[1],
-                                                     args.calibration_points),
-                                      settings=settings, out=cal_out,
-                                      progress=not args.no_progress).run()
-            code = _report(cal)
-            if code:
-                return code
-            cup_mass = cal.results["cup_mass"]
-        proc = CupSweep(st, plan, cup_mass=cup_mass, settings=settings, out=out,
-                        contents=_contents(args, "fill"), progress=not args.no_progress,
-                        sample=sample)
+        proc = CupSweep(st, plan, cup_mass=args.cup_mass, calibration=cal, settings=settings,
+                        out=out, contents=_contents(args, "fill"),
+                        progress=not args.no_progress, sample=sample, control=args.control,
+                        overwrite=args.overwrite)
         return _report(proc.run())
 
 
@@ -409,12 +444,12 @@ def cmd_bar_scan(args):
     with _station(args) as st:
         proc = BarScan(st, plan, settings=settings, out=out,
                        contents=_contents(args, None), progress=not args.no_progress,
-                       sample=sample)
+                       sample=sample, control=args.control, overwrite=args.overwrite)
         return _report(proc.run())
 
 
 def cmd_ringdown(args):
-    from shaker_daq.bar import BarScan, RingDown
+    from shaker_daq.bar import RingDown
 
     settings = _settings(args)
     sample = _sample(args)
@@ -424,29 +459,20 @@ def cmd_ringdown(args):
                         ("--duration", args.duration)):
         if value is not None and not (value > 0 and value != float("inf")):
             raise UsageError(f"{flag} must be a positive finite number, got {value}.")
+    if args.q_scan is not None and args.frequency is None:
+        raise UsageError(f"--q-scan {args.q_scan:g} needs --frequency (without it, a bar scan "
+                         "finds the frequency and its Q).")
     out = args.out or "ringdown.h5"
-    scan_out = str(Path(out).with_name(Path(out).stem + "_scan.h5"))
-    _outputs(args, out, *([scan_out] if args.frequency is None else []))
+    _outputs(args, out)
     with _station(args) as st:
-        f, q = args.frequency, args.q_scan
-        contents = _contents(args, None)
-        if f is None:
-            scan = BarScan(st, AdaptivePlan(2500.0, 3500.0), settings=settings,
-                           contents=contents, out=scan_out,
-                           progress=not args.no_progress).run()
-            code = _report(scan)
-            if code:
-                return code
-            if not scan.results.get("resonances"):
-                print("no resonance found in 2.5–3.5 kHz; give --frequency", file=sys.stderr)
-                return EXIT_FAILED
-            best = max(scan.results["resonances"], key=lambda r: r.get("peak_power", 0))
-            f, q = best["f_hz"], best["q"]
-            contents = None
         try:
-            proc = RingDown(st, f, q_scan=q, duration_s=args.duration, n_modes=args.modes,
-                            settings=settings, out=out, contents=contents,
-                            sample=sample)
+            proc = RingDown(st, args.frequency, q_scan=args.q_scan, duration_s=args.duration,
+                            n_modes=args.modes,
+                            scan=AdaptivePlan(2500.0, 3500.0) if args.frequency is None
+                            else None, settings=settings, out=out,
+                            contents=_contents(args, None), sample=sample,
+                            progress=not args.no_progress, control=args.control,
+                            overwrite=args.overwrite)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         return _report(proc.run())
@@ -460,11 +486,14 @@ def _unreadable(command, path, exc):
         why = "no such file; check the path"
     elif p.is_dir():
         why = "it is a folder; give one of the .h5 files in it"
-    elif "lock" in text:
+    elif "unable to lock file" in text.lower():
         why = ("another process has it open (a run still in progress?); wait for it or set "
                "HDF5_USE_FILE_LOCKING=FALSE to read it anyway")
     elif "signature not found" in text:
         why = "not an HDF5 file; give a .h5 file written by shaker-daq"
+    elif isinstance(exc, (OSError, KeyError)):
+        detail = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+        why = f"damaged or truncated HDF5 file ({detail})"
     else:
         why = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
     print(f"shaker-daq {command}: cannot read {path}: {why}", file=sys.stderr)
@@ -508,12 +537,25 @@ def cmd_resume(args):
         data = read_run(args.file)
     except (OSError, KeyError, ValueError) as exc:
         return _unreadable("resume", args.file, exc)
-    if data.status == "complete":
+    last = data.stages[-1]
+    if data.status == "complete" and data.entry == last["entry"]:
         print(f"{args.file} is already complete ({data.n_points} points); nothing to do.")
         return EXIT_OK
-    print(f"resuming {data.procedure} in {args.file}: {data.n_points} points done, status "
-          f"{data.status}" + (f" ({data.message})" if data.message else ""))
-    return _report(resume(args.file, progress=not args.no_progress))
+    if data.status == "complete":
+        print(f"resuming {args.file}: {data.procedure} complete, {last['procedure']} next")
+    else:
+        print(f"resuming {data.procedure} in {args.file}: {data.n_points} points done, status "
+              f"{data.status}" + (f" ({data.message})" if data.message else ""))
+    limits = {"max_accel": args.max_accel, "max_drive_vpp": args.max_drive}
+    for flag, value in (("--max-accel", args.max_accel), ("--max-drive", args.max_drive)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{flag} must be a positive finite number, got {value}.")
+    try:
+        result = resume(args.file, progress=not args.no_progress, control=args.control,
+                        **limits)
+    except ValueError as exc:
+        raise UsageError(f"resume {args.file}: {exc}") from None
+    return _report(result)
 
 
 def cmd_panel(args):
@@ -532,6 +574,10 @@ COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
             "panel": cmd_panel}
 
 
+#: Commands that run procedures: SIGINT and SIGTERM abort them cleanly.
+RUN_COMMANDS = ("sweep", "bar-scan", "ringdown", "resume")
+
+
 def main(argv=None):
     """Entry point of ``shaker-daq``; returns the exit code."""
     try:
@@ -539,6 +585,10 @@ def main(argv=None):
         if args.command is None:
             parser.print_help()
             return EXIT_OK
+        args.control = RunControl()
+        if args.command in RUN_COMMANDS:
+            with abort_on_signals(args.control):
+                return COMMANDS[args.command](args)
         return COMMANDS[args.command](args)
     except (UsageError, ValueError) as exc:
         # ValueErrors escaping a command come from validation before any instrument moved

@@ -6,6 +6,7 @@ import math
 import numpy as np
 
 from analysis.phasors import effective_mass
+from shaker_daq import plans as _plans
 from shaker_daq.engine import CUP_CHANNELS, Procedure, phase_deg
 from shaker_daq.storage import Quantity
 
@@ -104,10 +105,40 @@ class CupSweep(CupProcedure):
 
     Results: the low-frequency limit of M₁ (the static mass), the main resonance of M̃ (peak of
     |M̃|, f_g) and ωM₂ ≥ 0 (passivity) as a fraction of points.
+
+    Parameters
+    ----------
+    cup_mass : float, optional
+        M_c in kg (default 0: F/a is stored as M̃).
+    calibration : Plan, optional
+        Instead of `cup_mass`: run an :class:`EmptyCupCalibration` on this plan first, into
+        the entry ``calibration`` of the same file (one run, one file), and use its M_c.
     """
 
     name = "CupSweep"
     default_contents = "fill"
+
+    def __init__(self, station, plan, *, cup_mass=None, calibration=None, **kw):
+        if calibration is not None and cup_mass is not None:
+            raise ValueError("give `cup_mass` or `calibration` (a plan for the empty-cup "
+                             "calibration), not both.")
+        if calibration is not None and not isinstance(calibration, _plans.Plan):
+            raise ValueError(f"`calibration` must be a shaker_daq.plans.Plan, got "
+                             f"{type(calibration).__name__}.")
+        super().__init__(station, plan, cup_mass=0.0 if cup_mass is None else cup_mass, **kw)
+        self.calibration = calibration
+        if calibration is not None:
+            self.prelude = EmptyCupCalibration(
+                station, calibration, settings=self.settings, out=self.out,
+                control=self.control, progress=self.progress, overwrite=self.overwrite)
+            self.prelude.entry = "calibration"
+
+    def extra_settings(self):
+        cal = None if self.calibration is None else self.calibration.to_dict()
+        return {"cup_mass": self.cup_mass, "calibration": cal}
+
+    def take_prelude(self, result):
+        self.cup_mass = float(result.results["cup_mass"])
 
     def finish(self, points):
         f = np.asarray(points["frequency"])

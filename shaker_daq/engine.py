@@ -3,9 +3,11 @@
 A procedure is handed a :class:`~shaker_daq.station.Station` and never knows whether the
 instruments are simulated. At each point of its plan it sets the generator frequency, settles
 (a number of periods plus ``ringup_times`` ring-up times Q/(πf) of the sharpest resonance seen
-so far, through the clock), acquires one record of all channels, demodulates them to phasors
-(e^(−iωt), :func:`analysis.phasors.demodulate`), averages if asked, checks the error queues
-and overloads (autorange or flag) and the safety interlock, and writes the point
+so far, through the clock), acquires ``averages`` records of all channels, checks each
+record's peaks against the safety interlock, demodulates it to phasors (e^(−iωt),
+:func:`analysis.phasors.demodulate`) referred to the phase of the drive monitor
+(:func:`refer_to_drive`, so that averaging is coherent), averages them, checks the error
+queues and overloads (autorange or flag), and writes the point
 (:mod:`shaker_daq.storage`). Pause, resume and abort are thread-safe
 (:class:`~shaker_daq.control.RunControl`); cleanup in ``finally`` switches every generator
 output off. The paper's procedures are subclasses: :mod:`shaker_daq.cup`,
@@ -13,6 +15,7 @@ output off. The paper's procedures are subclasses: :mod:`shaker_daq.cup`,
 """
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -30,11 +33,14 @@ from shaker_daq.settings import Settings
 from shaker_daq.station import IdentityError, check_identity
 from shaker_daq.storage import Quantity, RunFile
 
-__all__ = ["Procedure", "Result", "CUP_CHANNELS", "BAR_CHANNELS"]
+__all__ = ["Procedure", "Result", "CUP_CHANNELS", "BAR_CHANNELS", "refer_to_drive"]
 
 #: Channels of the cup experiment and of the bar experiment.
 CUP_CHANNELS = ("force", "accel_a", "accel_b", "drive")
 BAR_CHANNELS = ("accel_bar", "drive_bar")
+#: Channels the interlock watches: accelerations (peak, m/s²) and drive monitors (Vpp).
+ACCEL_CHANNELS = ("accel_a", "accel_b", "accel_bar")
+DRIVE_MONITORS = ("drive", "drive_bar")
 #: Largest number of re-acquisitions for autorange at one point.
 MAX_AUTORANGE = 4
 
@@ -77,6 +83,19 @@ def phase_deg(z):
     return math.degrees(math.atan2(z.imag, z.real))
 
 
+def refer_to_drive(phasors, drive):
+    """Phasors of one record referred to its drive phasor's phase: X·|D|/D.
+
+    Records of a free-running acquisition start at arbitrary drive phases; referred to the
+    drive, records at one frequency agree, so their average is coherent (noise falls as
+    1/√N) and ratios such as F/a (Eq. `def`) are unchanged. A drive that reads zero leaves
+    the phasors as they are. (A record triggered at a fixed drive phase needs no referral;
+    this is then a constant rotation.)
+    """
+    d = complex(drive)
+    return phasors if d == 0 else phasors * (abs(d) / d)
+
+
 def _generator_range():
     """The generator's sine range (Hz), from its driver."""
     return FREQUENCY_RANGE
@@ -99,7 +118,11 @@ class Procedure:
     settings : Settings or dict, optional
         Acquisition settings.
     out : str or Path, optional
-        HDF5 file written point by point (none: keep the data in memory only).
+        HDF5 file written point by point (none: keep the data in memory only). An existing
+        file is refused (ValueError) unless `overwrite`; continue one with
+        :func:`shaker_daq.resume`.
+    overwrite : bool
+        Replace an existing `out`.
     contents : {"empty", "fill", None}
         Operator action before the run (None: leave the cup as it is).
     control : RunControl, optional
@@ -118,12 +141,17 @@ class Procedure:
     #: Generator channel kept on at the same frequency as a phase reference (its monitor is
     #: the acquisition's "drive" input), or None.
     reference_channel = None
+    #: Monitor of the driven generator channel: every record is referred to its phase.
+    drive_channel = "drive"
     channels = CUP_CHANNELS
     default_contents = None
     default_plan_log = False
+    #: NXentry of the run file this procedure writes (a preceding stage has its own name).
+    entry = "entry"
 
     def __init__(self, station, plan, *, settings=None, out=None, contents="default",
-                 control=None, on_point=None, progress=False, sample=None, title=None):
+                 control=None, on_point=None, progress=False, sample=None, title=None,
+                 overwrite=False):
         if not isinstance(plan, _plans.Plan):
             raise ValueError(f"`plan` must be a shaker_daq.plans.Plan, got {type(plan).__name__}.")
         plan.check_range(*_generator_range())
@@ -137,6 +165,11 @@ class Procedure:
         self._check_sampling()
         self.station = station
         self.out = None if out is None else str(out)
+        self.overwrite = bool(overwrite)
+        if self.out is not None and os.path.lexists(self.out) and not self.overwrite:
+            raise ValueError(f"`out` {self.out} exists (an earlier run); give another file, "
+                             f"continue it with shaker_daq.resume({self.out!r}), or pass "
+                             "overwrite=True.")
         self.contents = self.default_contents if contents == "default" else contents
         if self.contents not in (None, "empty", "fill"):
             raise ValueError(f"`contents` must be 'empty', 'fill' or None, got {self.contents!r}.")
@@ -155,6 +188,12 @@ class Procedure:
         self._responses = []
         self.points = {}
         self._q_seen = None  # (q, f_hz) of the sharpest resonance seen
+        #: A procedure run first into the same file, its own NXentry (e.g. the empty-cup
+        #: calibration of a sweep); its result is handed to :meth:`take_prelude`.
+        self.prelude = None
+        self.prelude_result = None
+        self._stages = None  # the run's stages, written with the first skeleton
+        self._limit_changes = {}  # safety limits changed by a resume (recorded in the file)
 
     # -- things a subclass defines -----------------------------------------------------------
     def extra_settings(self):
@@ -176,7 +215,9 @@ class Procedure:
                  "drive": "V", "drive_bar": "V"}
         units.update(getattr(self, "_units", {}))
         for c in chans:
-            q.append(Quantity(c, "c16", units.get(c, ""), f"{c} phasor (e^-iwt, peak)"))
+            q.append(Quantity(c, "c16", units.get(c, ""),
+                              f"{c} phasor (e^-iwt, peak), referred to the phase of "
+                              f"{self.drive_channel}"))
         q.append(Quantity("overload", "bool", "", "input overloaded, per channel "
                           f"({', '.join(chans)})", (len(chans),)))
         q.append(Quantity("input_range", "f8", "V", "input range, per channel "
@@ -193,6 +234,15 @@ class Procedure:
     def finish(self, points):
         """Analysis at the end of a complete run: a dict for /entry/results."""
         return {}
+
+    def take_prelude(self, result):
+        """Use the complete result of :attr:`prelude` (e.g. M_c) before this stage runs."""
+
+    def spec(self):
+        """What resume needs to build this procedure again (stored with a preceding stage)."""
+        return {"entry": self.entry, "procedure": self.name, "plan": self.plan.to_dict(),
+                "settings": self.settings.to_dict(), "extra": self.extra_settings(),
+                "contents": self.contents, "sample": self.sample, "title": self.title}
 
     # -- validation ------------------------------------------------------------------------
     def _check_sampling(self):
@@ -225,10 +275,34 @@ class Procedure:
     def run(self):
         """Run the plan; return a :class:`Result` (status complete, aborted or failed).
 
-        Faults (instrument errors, timeouts, disconnects) end the run as ``failed`` with
-        their message; every finished point stays in the file. The outputs are switched off
-        in every case.
+        A :attr:`prelude` runs first, into its own entry of the same file; this stage runs
+        only if it completes. Faults (instrument errors, timeouts, disconnects) end the run
+        as ``failed`` with their message; every finished point stays in the file. The
+        outputs are switched off in every case.
         """
+        with self.control.running():
+            pre = self.prelude
+            if pre is not None and not self._resume:
+                if self.prelude_result is None or not self.prelude_result.ok:
+                    pre._stages = [{"entry": pre.entry, "procedure": pre.name}, self.spec()]
+                    self.prelude_result = pre._run()
+                if not self.prelude_result.ok:
+                    r = self.prelude_result
+                    return self._stopped(r.status, f"{r.procedure}: {r.message}")
+                try:
+                    self.take_prelude(self.prelude_result)
+                except ValueError as exc:
+                    return self._stopped("failed", str(exc))
+            return self._run()
+
+    def _stopped(self, status, message):
+        """The Result of a run that ended before this stage started."""
+        pre = self.prelude_result
+        self.result = Result(self.name, status, message, self.out, {}, {}, pre.wall_time_s,
+                             {"prelude": pre})
+        return self.result
+
+    def _run(self):
         t_wall = time.perf_counter()
         if not self._resume:
             self.points, self._responses, self._q_seen = {}, [], None
@@ -256,6 +330,7 @@ class Procedure:
                            leave=False, disable=None)
                 bar.update(len(self.points.get("frequency", ())))
             self._loop(gen, acq, runfile, bar)
+            self.control.checkpoint()  # an abort after the last point: no analysis
             status = "complete"
             try:
                 results = self.finish(self.points)
@@ -289,9 +364,12 @@ class Procedure:
                     runfile.set_status(status, message)
                 finally:
                     runfile.close()
+        extra = self._extra_result()
+        if self.prelude_result is not None:
+            extra["prelude"] = self.prelude_result
         self.result = Result(self.name, status, message, self.out,
                              {k: np.asarray(v) for k, v in self.points.items()}, results,
-                             time.perf_counter() - t_wall, self._extra_result())
+                             time.perf_counter() - t_wall, extra)
         return self.result
 
     def _extra_result(self):
@@ -339,7 +417,9 @@ class Procedure:
         if self.out is None:
             return None
         if self._resume:
-            runfile = RunFile.reopen(self.out)
+            runfile = RunFile.reopen(self.out, self.entry)
+            if self._limit_changes:
+                runfile.change_settings(self._limit_changes)
             return runfile
         instruments = {}
         for name, inst in (("generator", gen), ("acquisition", acq)):
@@ -359,7 +439,9 @@ class Procedure:
             self.out, procedure=self.name, plan=self.plan.to_dict(), settings=settings,
             quantities=self.quantities(), nxdata=self.nxdata(), station=self.station.info,
             instruments=instruments, sample=self.sample, raw_channels=raw_ch,
-            raw_samples=raw_n, title=self.title or f"{self.name} ({self.plan.kind} plan)")
+            raw_samples=raw_n, title=self.title or f"{self.name} ({self.plan.kind} plan)",
+            entry=self.entry, overwrite=self.overwrite, add=self.prelude is not None,
+            stages=self._stages)
 
     def _loop(self, gen, acq, runfile, bar):
         done_f = list(self.points.get("frequency", ()))
@@ -446,21 +528,29 @@ class Procedure:
             acq.record_length = n
             self._length = n
 
-    def _acquire(self, acq, f_hz):
-        """One averaged set of phasors at `f_hz`, with autorange; returns (phasors, over, rec)."""
+    def _acquire(self, gen, acq, f_hz):
+        """One averaged set of phasors at `f_hz`, with autorange; returns (phasors, over, rec).
+
+        Each record is checked by the interlock (:meth:`_check_record`) and referred to the
+        drive (:func:`refer_to_drive`) before it is added, so that the average is coherent.
+        """
         chans = self.acquired_channels
         _, _, ranges = _acq_limits()
+        ref = chans.index(self.drive_channel) if self.drive_channel in chans else None
+        n_avg = self.settings.averages
         for attempt in range(MAX_AUTORANGE + 1):
             sums = np.zeros(len(chans), complex)
             over = dict.fromkeys(chans, False)
             rec = None
-            for _ in range(self.settings.averages):
+            for k in range(n_avg):
                 rec = acq.acquire(chans)
-                x = np.vstack([rec.data[c] for c in chans]).astype(float)
-                sums += demodulate(rec.t, x, f_hz)
+                self._check_record(rec, f_hz, gen, k)
+                x = demodulate(rec.t, np.vstack([rec.data[c] for c in chans]).astype(float),
+                               f_hz)
+                sums += x if ref is None else refer_to_drive(x, x[ref])
                 for c in chans:
                     over[c] = over[c] or bool(rec.overload.get(c, False))
-            phasors = sums / self.settings.averages
+            phasors = sums / n_avg
             bad = [c for c in chans if over[c]]
             if not bad or not self.settings.autorange or attempt == MAX_AUTORANGE:
                 return phasors, over, rec
@@ -482,7 +572,7 @@ class Procedure:
             gen.channel(number).frequency = f_hz
         self.station.clock.sleep(self._settle_time(f_hz))
         self._ensure_length(acq, f_hz)
-        phasors, over, rec = self._acquire(acq, f_hz)
+        phasors, over, rec = self._acquire(gen, acq, f_hz)
         gen.check_errors()
         acq.check_errors()
         chans = self.acquired_channels
@@ -491,28 +581,32 @@ class Procedure:
             values[c] = complex(phasors[k])
         values["overload"] = np.array([over[c] for c in chans])
         values["input_range"] = np.array([float(acq.channels[c]._known("range")) for c in chans])
-        self._interlock(values, gen)
         response = self.derive(values)
         values["_response"] = response
         if st.raw and rec is not None:
             values["_raw"] = np.vstack([rec.data[c] for c in chans]).astype("f4")
         return values, response
 
-    def _interlock(self, values, gen):
+    def _check_record(self, rec, f_hz, gen, k):
+        """Safety interlock on one record, before any averaging: the peak |x| of each
+        acceleration channel against `max_accel`, the peak-to-peak of each drive monitor
+        against `max_drive_vpp` (+5 %). Trips at the first record above a limit."""
         st = self.settings
-        for c in ("drive", "drive_bar"):
-            drive = values.get(c)
-            if drive is not None and 2 * abs(drive) > st.max_drive_vpp * 1.05:
-                self._safe_off(gen)
-                raise Interlock(f"{c} monitor {2 * abs(drive):.3g} Vpp > max_drive_vpp "
-                                f"{st.max_drive_vpp:g} Vpp at {values['frequency']:g} Hz; "
-                                "output off")
-        for c in ("accel_a", "accel_b", "accel_bar"):
-            if c in values and abs(values[c]) > st.max_accel:
-                self._safe_off(gen)
-                raise Interlock(f"{c} amplitude {abs(values[c]):.3g} m/s^2 > max_accel "
-                                f"{st.max_accel:g} m/s^2 at {values['frequency']:g} Hz; "
-                                "output off")
+        where = f"at {f_hz:g} Hz (record {k + 1} of {st.averages}); output off"
+        for c in DRIVE_MONITORS:
+            if c in rec.data:
+                vpp = float(np.ptp(rec.data[c]))
+                if vpp > st.max_drive_vpp * 1.05:
+                    self._safe_off(gen)
+                    raise Interlock(f"{c} monitor {vpp:.3g} Vpp > max_drive_vpp "
+                                    f"{st.max_drive_vpp:g} Vpp {where}")
+        for c in ACCEL_CHANNELS:
+            if c in rec.data:
+                peak = float(np.max(np.abs(rec.data[c])))
+                if peak > st.max_accel:
+                    self._safe_off(gen)
+                    raise Interlock(f"{c} peak {peak:.3g} m/s^2 > max_accel "
+                                    f"{st.max_accel:g} m/s^2 {where}")
 
     # -- resume ----------------------------------------------------------------------------
     def _load_for_resume(self, data):

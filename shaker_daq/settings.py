@@ -1,14 +1,17 @@
 """Acquisition settings of a run (stored in the file; every field has a unit in its name)."""
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 
 __all__ = ["Settings"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Settings:
     """Acquisition settings of a run (stored in the file; every field has a unit in its name).
+
+    Immutable: a procedure that needs other values derives a copy (:meth:`replace`), so the
+    caller's settings never change.
 
     Attributes
     ----------
@@ -27,13 +30,15 @@ class Settings:
     q_hint : float or None
         Q assumed before any resonance is seen (e.g. 1000 for the empty bar).
     averages : int
-        Records averaged per point (phasors averaged).
+        Records averaged per point (phasors referred to the drive phase, then averaged).
     autorange : bool
         On overload raise that input's range and re-acquire; otherwise only flag it.
     max_drive_vpp : float
-        Interlock: refuse larger amplitudes, stop if the drive monitor exceeds it.
+        Interlock: refuse larger amplitudes; stop at the first record whose drive monitor
+        exceeds it peak to peak (+5 %).
     max_accel : float
-        Interlock: stop if any acceleration amplitude exceeds it (m/s²).
+        Interlock: stop at the first record whose peak |a| on any accelerometer exceeds it
+        (m/s², checked on every record before averaging).
     raw : bool
         Store the raw records (chunked, gzip).
     timeout_ms : int
@@ -83,9 +88,12 @@ class Settings:
             raise ValueError(
                 f"setting `amplitude_vpp` ({self.amplitude_vpp:g} Vpp) exceeds the interlock "
                 f"`max_drive_vpp` ({self.max_drive_vpp:g} Vpp).")
-        self.record_length = int(self.record_length)
-        self.averages = int(self.averages)
-        self.timeout_ms = int(self.timeout_ms)
+        for name in ("record_length", "averages", "timeout_ms"):
+            object.__setattr__(self, name, int(getattr(self, name)))
+
+    def replace(self, **changes):
+        """A validated copy with `changes` (the original is left as it is)."""
+        return replace(self, **changes)
 
     @classmethod
     def from_dict(cls, data):

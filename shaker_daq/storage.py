@@ -2,7 +2,11 @@
 
 Layout of one run file::
 
-    /                          @default = "entry", @creator, @file_name, @HDF5_Version
+    /                          @default = "entry", @creator, @file_name, @HDF5_Version,
+                               @stages_json (a run of several stages, see below)
+    /calibration    NXentry    optional: a stage that precedes the main one (the empty-cup
+                               calibration of a sweep, the scan before a ring-down); same
+                               layout as /entry
     /entry          NXentry    @default = <nxdata>, @status, @message
         title, start_time, end_time, program_name (@version), definition-free
         plan        NXparameters   @kind …, plan_json (the plan, see shaker_daq.plans)
@@ -19,20 +23,30 @@ Layout of one run file::
 
 Every dataset carries ``long_name`` and ``units``. Log axes carry both
 ``@axes_scale_types`` (on the NXdata, NeXus) and ``@SILX_style`` with ``axes_scale_type``.
-Complex quantities are complex datasets. After every point the datasets are resized, written,
-``@points_done`` is raised and the file is flushed, so that a process killed at any moment
-(``kill -9``) leaves a readable file holding every finished point, with ``@status`` still
-``running``. :func:`read_run` reads a file back; :mod:`shaker_daq.resume` resumes it.
+Complex quantities are complex datasets.
+
+Crash safety: an entry's skeleton is written under a temporary name in the same folder
+(``.NAME.PID.partial``; for a later stage, a copy of the file), closed, synced and renamed onto
+the target, so the target is never a half-written skeleton. After every point the datasets
+are resized, written, ``@points_done`` is raised and the file is flushed, so that a process
+killed at any moment (``kill -9``) leaves either no file or a readable one holding every
+finished point, with ``@status`` still ``running``. One run is one file: a stage that precedes
+the main procedure is its own NXentry, ``@stages_json`` lists the stages (with what the next
+one needs), and the root ``@default`` names the latest. :func:`read_run` reads an entry back;
+:mod:`shaker_daq.resume` resumes whichever stage was interrupted.
 """
 
 import json
+import os
+import shutil
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import h5py
 import numpy as np
 
-__all__ = ["Quantity", "RunFile", "RunData", "read_run", "STATUSES"]
+__all__ = ["Quantity", "RunFile", "RunData", "read_run", "run_stages", "STATUSES"]
 
 STATUSES = ("running", "complete", "aborted", "failed")
 
@@ -89,12 +103,13 @@ def _jsonable(obj):
 
 
 class RunFile:
-    """A run file open for writing, point by point. Use :meth:`create` or :meth:`reopen`."""
+    """One NXentry of a run file open for writing, point by point. Use :meth:`create` or
+    :meth:`reopen`."""
 
-    def __init__(self, h5, path):
+    def __init__(self, h5, path, entry="entry"):
         self.h5 = h5
         self.path = str(path)
-        self.entry = h5["entry"]
+        self.entry = h5[entry]
         self.points = self.entry["points"]
         self.quantities = [
             Quantity(n, self.points[n].attrs.get("dtype_code", "f8"),
@@ -112,13 +127,26 @@ class RunFile:
     @classmethod
     def create(cls, path, *, procedure, plan, settings, quantities, nxdata, station=None,
                instruments=None, sample=None, raw_channels=None, raw_samples=None, title=None,
-               version=None):
-        """Create the file with every group, attribute and empty dataset, and flush it.
+               version=None, entry="entry", overwrite=False, add=False, stages=None):
+        """Write the skeleton of an NXentry (every group, attribute and empty dataset) and
+        publish it atomically; return it open for appending.
+
+        The skeleton is written under a temporary name in the same folder (a copy of the
+        file when `add`), closed, synced and renamed onto `path`: at any moment `path` is
+        either absent, the previous complete file, or a complete skeleton.
 
         Parameters
         ----------
         path : str or Path
-            Output file (overwritten).
+            Output file. An existing file is refused (FileExistsError) unless `overwrite`
+            or `add`.
+        entry : str
+            Name of the NXentry (``"entry"``; a preceding stage such as ``"calibration"``).
+        add : bool
+            Add the entry to the existing run file `path` (a later stage of one run).
+        stages : list of dict, optional
+            The run's stages in order (``{"entry", "procedure", ...}``), stored as the root
+            attribute ``stages_json`` for resume.
         procedure : str
             Procedure name (e.g. "CupSweep").
         plan : dict
@@ -142,16 +170,31 @@ class RunFile:
         version = __version__ if version is None else version
         if not quantities or quantities[0].name != "frequency":
             raise ValueError("`quantities` must start with the `frequency` quantity.")
-        h5 = h5py.File(path, "w")
+        path = Path(path)
+        if add and not path.is_file():
+            raise FileNotFoundError(f"{path}: no run file to add the entry {entry!r} to.")
+        if path.exists() and not (overwrite or add):
+            raise FileExistsError(f"{path} exists; pass overwrite=True to replace it.")
+        _remove_stale_partials(path)
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
+        if add:
+            shutil.copyfile(path, tmp)
+        h5 = h5py.File(tmp, "r+" if add else "w")
         try:
-            h5.attrs["default"] = "entry"
-            h5.attrs["creator"] = f"shaker-daq {version}"
-            h5.attrs["file_name"] = str(path)
-            h5.attrs["file_time"] = _now()
-            h5.attrs["HDF5_Version"] = h5py.version.hdf5_version
-            h5.attrs["h5py_version"] = h5py.version.version
-            h5.attrs["NX_class"] = "NXroot"
-            entry = h5.create_group("entry")
+            if add and entry in h5:
+                raise ValueError(f"{path} already holds an entry {entry!r}.")
+            h5.attrs["default"] = entry
+            if not add:
+                h5.attrs["creator"] = f"shaker-daq {version}"
+                h5.attrs["file_name"] = str(path)
+                h5.attrs["file_time"] = _now()
+                h5.attrs["HDF5_Version"] = h5py.version.hdf5_version
+                h5.attrs["h5py_version"] = h5py.version.version
+                h5.attrs["NX_class"] = "NXroot"
+            if stages is not None:
+                h5.attrs["stages_json"] = json.dumps(_jsonable(stages))
+            entry_name = entry
+            entry = h5.create_group(entry_name)
             entry.attrs["NX_class"] = "NXentry"
             entry.attrs["default"] = nxdata[0]["name"]
             entry.attrs["status"] = "running"
@@ -249,17 +292,23 @@ class RunFile:
                 g.create_dataset("sample_rate", shape=(0,), maxshape=(None,), dtype="f8",
                                  chunks=(256,)).attrs.update({"units": "Hz",
                                                               "long_name": "sample rate"})
-            h5.flush()
         except BaseException:
             h5.close()
+            tmp.unlink(missing_ok=True)
             raise
-        return cls(h5, path)
+        h5.close()
+        _publish(tmp, path, replace=overwrite or add)
+        return cls(h5py.File(path, "r+"), path, entry_name)
 
     @classmethod
-    def reopen(cls, path):
-        """Open an existing run file for appending (resume); trims partial points."""
+    def reopen(cls, path, entry="entry"):
+        """Open an entry of an existing run file for appending (resume); trims partial
+        points."""
         h5 = h5py.File(path, "r+")
-        run = cls(h5, path)
+        if entry not in h5:
+            h5.close()
+            raise ValueError(f"{path} holds no entry {entry!r}.")
+        run = cls(h5, path, entry)
         n = run.points_done
         for q in run.quantities:
             run._ds[q.name].resize(n, axis=0)
@@ -311,6 +360,25 @@ class RunFile:
             _str(self.entry, "end_time", _now())
         self.h5.flush()
 
+    def change_settings(self, changes):
+        """Record settings changed on resume (e.g. a safety limit): ``settings_json`` and
+        the attributes take the new values, ``changes_json`` lists every change with the
+        time and the number of points done before it."""
+        g = self.entry["procedure"]
+        settings = json.loads(g["settings_json"].asstr()[()])
+        log = json.loads(g["changes_json"].asstr()[()]) if "changes_json" in g else []
+        log.append({"time": _now(), "points_done": self.points_done,
+                    "changes": {k: {"old": settings.get(k), "new": v}
+                                for k, v in changes.items()}})
+        settings.update(changes)
+        for name, value in (("settings_json", settings), ("changes_json", log)):
+            if name in g:
+                del g[name]
+            _str(g, name, json.dumps(_jsonable(value)))
+        for k, v in changes.items():
+            g.attrs[k] = _attr_value(v)
+        self.h5.flush()
+
     def write_results(self, results):
         """Store `results` (dict of scalars/arrays/strings/lists of dicts) under entry/results."""
         if "results" in self.entry:
@@ -353,6 +421,44 @@ class RunFile:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _publish(tmp, path, replace):
+    """Sync the finished file `tmp` to disk and rename it onto `path` atomically (without
+    `replace`, never over an existing file: FileExistsError)."""
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    try:
+        if replace:
+            os.replace(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)  # atomic, and fails if `path` appeared meanwhile
+            except FileExistsError:
+                raise FileExistsError(f"{path} exists; pass overwrite=True to replace it.") \
+                    from None
+            except OSError:  # a filesystem without hard links
+                if path.exists():
+                    raise FileExistsError(f"{path} exists; pass overwrite=True to replace "
+                                          "it.") from None
+                os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _remove_stale_partials(path):
+    """Remove temporary skeletons of `path` left by writers that were killed."""
+    for tmp in path.parent.glob(f".{path.name}.*.partial"):
+        try:
+            pid = int(tmp.name[len(path.name) + 2:-len(".partial")])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            tmp.unlink(missing_ok=True)
+        except (ValueError, OSError):
+            continue
 
 
 def _scale_attrs(nx, log_x, log_y):
@@ -439,6 +545,8 @@ class RunData:
     points: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
     raw: np.ndarray | None = None
+    entry: str = "entry"
+    stages: list = field(default_factory=list)
 
     @property
     def n_points(self):
@@ -449,16 +557,29 @@ class RunData:
         return self.status == "complete"
 
 
-def read_run(path, raw=False):
-    """Read a run file (any status) into a :class:`RunData`.
+def run_stages(h5):
+    """The stages of the run in an open file, in order: ``[{"entry", "procedure", ...}]``
+    (one ``entry`` stage for a single-procedure file)."""
+    if "stages_json" in h5.attrs:
+        return json.loads(h5.attrs["stages_json"])
+    return [{"entry": "entry"}]
 
-    Only complete points are returned (a killed writer may have resized some datasets for a
-    point it never finished).
+
+def read_run(path, raw=False, entry=None):
+    """Read one entry of a run file (any status) into a :class:`RunData`.
+
+    `entry` None reads the file's default entry (the latest stage written). Only complete
+    points are returned (a killed writer may have resized some datasets for a point it
+    never finished).
     """
     with h5py.File(path, "r") as h5:
-        if "entry" not in h5 or "points" not in h5["entry"]:
-            raise ValueError(f"{path} is not a shaker-daq run file (no /entry/points).")
-        entry = h5["entry"]
+        if entry is None:
+            entry = h5.attrs.get("default", "entry")
+            entry = entry if isinstance(entry, str) and entry in h5 else "entry"
+        if entry not in h5 or "points" not in h5[entry]:
+            raise ValueError(f"{path} is not a shaker-daq run file (no /{entry}/points).")
+        name, stages = entry, run_stages(h5)
+        entry = h5[name]
         pts = entry["points"]
         order = json.loads(pts.attrs["order"])
         n = int(min([int(pts.attrs["points_done"]), *[pts[k].shape[0] for k in order]]))
@@ -488,6 +609,8 @@ def read_run(path, raw=False):
             points=points,
             results=results,
             raw=records,
+            entry=name,
+            stages=stages,
         )
 
 

@@ -190,13 +190,14 @@ def test_outputs_checked_before_anything_moves(tmp_path, capsys):
     assert main(["sweep", *flags, "--cup-mass", "0.15", "--out", str(done)]) == 0
     before = done.read_bytes()
     capsys.readouterr()
-    # an existing run is never replaced silently, the calibration's file included
+    # an existing run is never replaced silently
     assert main(["sweep", *flags, "--cup-mass", "0.15", "--out", str(done)]) == 2
     assert "exists (an earlier run)" in capsys.readouterr().err and done.read_bytes() == before
-    (tmp_path / "new_empty_cup.h5").write_bytes(b"")
-    assert main(["sweep", *flags, "--out", str(tmp_path / "new.h5")]) == 2
-    assert "new_empty_cup.h5 exists" in capsys.readouterr().err
-    assert not (tmp_path / "new.h5").exists()
+    # one run, one file: the empty-cup calibration lives in the sweep's file
+    assert main(["sweep", *flags, "--calibration-points", "3",
+                 "--out", str(tmp_path / "new.h5")]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["done.h5", "new.h5"]
+    capsys.readouterr()
     for out, msg in ((tmp_path / "no" / "x.h5", "no folder"), (tmp_path, "is a folder")):
         assert main(["bar-scan", *flags, "--plan", "lin", "--out", str(out)]) == 2
         assert msg in capsys.readouterr().err

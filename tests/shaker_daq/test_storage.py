@@ -88,14 +88,15 @@ def test_raw_records_are_chunked_and_compressed(station, tmp_path):
         raw = h5["entry"]["raw"]["records"]
         assert raw.shape[:2] == (5, 6)  # one record holds every channel
         assert raw.compression == "gzip" and raw.chunks is not None
-    # the raw record demodulates to the stored phasor
+    # the raw record demodulates to the stored phasor, which is referred to the phase of
+    # the bender drive's monitor (channel 1 of the record): a·|d|/d
     from analysis.phasors import demodulate
 
     data = read_run(path, raw=True)
     fs = data.settings["sample_rate_hz_used"]
     t = np.arange(data.raw.shape[2]) / fs
-    x = demodulate(t, data.raw[2, 0].astype(float), data.points["frequency"][2])
-    assert x == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
+    a, d = demodulate(t, data.raw[2, :2].astype(float), data.points["frequency"][2])
+    assert a * abs(d) / d == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
 
 
 _CHILD = textwrap.dedent("""
