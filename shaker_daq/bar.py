@@ -121,7 +121,8 @@ class RingDown(BarScan):
         if scan is not None:
             self.prelude = BarScan(station, scan, settings=settings, out=self.out,
                                    contents=self.contents, control=self.control,
-                                   progress=self.progress, sample=kw.get("sample"),
+                                   on_point=self.on_point, progress=self.progress,
+                                   sample=kw.get("sample"),
                                    overwrite=self.overwrite)
             self.prelude.entry = "scan"
             self.contents = None  # the scan did the operator's action

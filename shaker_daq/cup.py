@@ -130,7 +130,8 @@ class CupSweep(CupProcedure):
         if calibration is not None:
             self.prelude = EmptyCupCalibration(
                 station, calibration, settings=self.settings, out=self.out,
-                control=self.control, progress=self.progress, overwrite=self.overwrite)
+                control=self.control, on_point=self.on_point, progress=self.progress,
+                overwrite=self.overwrite)
             self.prelude.entry = "calibration"
 
     def extra_settings(self):

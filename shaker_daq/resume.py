@@ -87,12 +87,13 @@ def resume(path, station=None, *, progress=False, control=None, on_point=None, *
     if last is not None and last.status == "complete":
         return Result(last.procedure, last.status, last.message, str(path), last.points,
                       last.results)
+    spec = _spec_of(last) if last is not None else dict(main)
+    spec["settings"] = {**spec["settings"], **limits}
+    Settings.from_dict(spec["settings"])  # a bad limit is refused before the rig opens
     own = station is None
     if own:
         station = Station.from_info(next(iter(datas.values())).station)
     try:
-        spec = _spec_of(last) if last is not None else dict(main)
-        spec["settings"] = {**spec["settings"], **limits}
         proc = build(station, spec, out=path, control=control, on_point=on_point,
                      progress=progress)
         proc._limit_changes = limits
