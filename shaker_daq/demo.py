@@ -1,7 +1,7 @@
 """The main job on the virtual rig (``shaker-daq demo``): the paper's measurement chain end to end.
 
-1. empty-cup calibration → M_c;
-2. cup sweep of the granular medium → M̃(ω) (Fig. `F_a_m`);
+1. empty-cup calibration → M_c, and 2. cup sweep of the granular medium → M̃(ω) (Fig.
+   `F_a_m`), both in one file (``cup_granular.h5``: ``/calibration`` and ``/entry``);
 3. empty-bar scan (adaptive plan) → f₀, Q₀; ring-down → α₀ against π f₀/Q₀;
 4. loaded-bar scan (10 Hz steps, as in the paper) → every complex resonance (Fig.
    `resonant_bar`); ring-down of the main mode;
@@ -20,7 +20,7 @@ import numpy as np
 
 from shaker_daq import plots
 from shaker_daq.bar import BarScan, RingDown
-from shaker_daq.cup import CupSweep, EmptyCupCalibration
+from shaker_daq.cup import CupSweep
 from shaker_daq.plans import AdaptivePlan, LinearPlan
 from shaker_daq.prediction import Prediction, format_table
 from shaker_daq.settings import Settings
@@ -53,10 +53,17 @@ def run_demo(out, *, seed=0, scene="granular", progress=True, echo=print):
     timings = {}
     summary = {"out": str(out), "seed": seed, "scene": scene}
 
-    def step(name, proc):
+    def step(name, proc, prelude_name=None):
         t = time.perf_counter()
         res = proc.run()
         timings[name] = time.perf_counter() - t
+        pre = res.extra.get("prelude")
+        if pre is not None:
+            pre.raise_for_status()
+            timings[prelude_name] = pre.wall_time_s
+            timings[name] -= pre.wall_time_s
+            echo(f"  {prelude_name:<26} {pre.n_points:5d} points  {pre.wall_time_s:6.1f} s  "
+                 f"-> {pre.path} (/calibration)")
         res.raise_for_status()
         if "analysis_error" in res.results:
             raise RuntimeError(f"{name}: analysis failed: {res.results['analysis_error']}")
@@ -65,14 +72,12 @@ def run_demo(out, *, seed=0, scene="granular", progress=True, echo=print):
 
     echo(f"shaker-daq demo on the virtual rig (scene {scene!r}, seed {seed}) -> {out}/")
     with Station.virtual(scene, seed) as st:
-        lo, hi, n = DEMO_PLANS["cup_empty"]
-        cal = step("empty-cup calibration", EmptyCupCalibration(
-            st, LinearPlan(lo, hi, n), out=out / "cup_empty.h5", progress=progress))
-        m_c = cal.results["cup_mass"]
         lo, hi, n = DEMO_PLANS["cup"]
         cup = step("cup sweep (granular)", CupSweep(
-            st, LinearPlan(lo, hi, n), cup_mass=m_c, out=out / "cup_granular.h5",
-            progress=progress))
+            st, LinearPlan(lo, hi, n), calibration=LinearPlan(*DEMO_PLANS["cup_empty"]),
+            out=out / "cup_granular.h5", progress=progress), "empty-cup calibration")
+        cal = cup.extra["prelude"]
+        m_c = cal.results["cup_mass"]
         lo, hi = DEMO_PLANS["bar_empty"]
         bar0 = step("empty-bar scan (adaptive)", BarScan(
             st, AdaptivePlan(lo, hi), contents="empty", settings=Settings(q_hint=1000.0),

@@ -72,7 +72,7 @@ def test_demo_end_to_end(tmp_path, capsys):
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert {"cup_F_a_m.png", "bar_resonances.png", "modes_complex_plane.png"} <= set(pngs)
     files = sorted(tmp_path.glob("*.h5"))
-    assert len(files) == 7
+    assert len(files) == 6  # the empty-cup calibration lives in cup_granular.h5
     for path in files:
         with silx_open(str(path)) as f:
             nx = get_default(f)

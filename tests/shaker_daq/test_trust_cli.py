@@ -3,6 +3,9 @@ damaged files exit 4; resume may change the safety limits."""
 
 import json
 import os
+import signal
+import threading
+import time
 
 import h5py
 import pytest
@@ -112,3 +115,23 @@ def test_sweep_is_one_file_and_resume_names_the_next_stage(tmp_path, capsys):
     with h5py.File(out, "r") as h5:
         assert sorted(h5) == ["calibration", "entry"]
         assert [h5[e].attrs["status"] for e in ("calibration", "entry")] == ["complete"] * 2
+
+
+def test_sigterm_aborts_a_cli_run_cleanly(tmp_path, capsys):
+    out = tmp_path / "t.h5"
+    before = signal.getsignal(signal.SIGTERM)
+
+    def terminate():
+        while not out.exists():
+            time.sleep(0.002)
+        time.sleep(0.05)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=terminate, daemon=True).start()
+    code = main(["sweep", *SMALL, "--points", "40", "--cup-mass", "0.15", "--out", str(out)])
+    assert code == 3
+    data = read_run(out)
+    assert data.status == "aborted" and data.message == "interrupted by SIGTERM"
+    assert 0 <= data.n_points < 40
+    assert signal.getsignal(signal.SIGTERM) is before  # the handler is the CLI's only in a run
+    assert "CupSweep: aborted — interrupted by SIGTERM" in capsys.readouterr().out
