@@ -29,16 +29,18 @@ def _row(cells, widths):
 def main():
     with Station.virtual("granular", seed=0) as st:
         lab = st.rig.lab
-        t = time.perf_counter()
+        t, cpu = time.perf_counter(), time.process_time()
         cup = CupSweep(st, LinearPlan(100.0, 10000.0, 400), cup_mass=lab.cup.mass).run()
-        wall = time.perf_counter() - t
+        wall, cpu = time.perf_counter() - t, time.process_time() - cpu
         f = cup.points["frequency"]
         true = lab.medium.effective_mass(2 * np.pi * f)
         err = np.max(np.abs(cup.points["effective_mass"] - true) / np.abs(true))
-        print("1. cup sweep, 100 Hz – 10 kHz")
-        w = (8, 10, 10, 22)
-        print(_row(("points", "wall (s)", "points/s", "max rel. error of M̃"), w))
-        print(_row((cup.n_points, f"{wall:.2f}", f"{cup.n_points / wall:.0f}", f"{err:.2e}"), w))
+        print("1. cup sweep, 100 Hz – 10 kHz (budget: 10 s; was a test, now measured here)")
+        w = (8, 10, 9, 10, 22, 8)
+        print(_row(("points", "wall (s)", "CPU (s)", "points/s", "max rel. error of M̃",
+                    "budget"), w))
+        print(_row((cup.n_points, f"{wall:.2f}", f"{cpu:.2f}", f"{cup.n_points / wall:.0f}",
+                    f"{err:.2e}", "met" if wall < 10.0 else "MISSED"), w))
 
         print("\n2. empty bar, 2.5–3.5 kHz (truth f0 = 3014 Hz, Q0 = 1004)")
         w = (22, 7, 9, 13, 10, 13, 10)

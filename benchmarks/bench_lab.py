@@ -25,8 +25,9 @@ NAMES = ["force", "accel_a", "accel_b", "accel_bar", "drive"]
 
 
 def table_acquire():
-    print("1. Lab.acquire, 5 channels at 51.2 kHz (mean of 100 records)")
-    print(f"{'n_samples':>10} {'noise':>6} {'ms/record':>10}")
+    print("1. Lab.acquire, 5 channels at 51.2 kHz (mean of 100 records; budget 20 ms per "
+          "8192-sample record)")
+    print(f"{'n_samples':>10} {'noise':>6} {'ms/record':>10} {'CPU ms':>7}")
     for noise in (True, False):
         lab = make_lab("granular", seed=0, noise=noise)
         for ch in (1, 2):
@@ -34,10 +35,11 @@ def table_acquire():
             g.frequency_hz, g.amplitude_vpp, g.output = 1000.0 * ch, 1.0, True
         for n in (1024, 8192, 65536):
             lab.acquire(NAMES, 51200.0, n, 10.0)
-            t = time.perf_counter()
+            t, cpu = time.perf_counter(), time.process_time()
             for _ in range(100):
                 lab.acquire(NAMES, 51200.0, n, 10.0)
-            print(f"{n:>10} {noise!s:>6} {(time.perf_counter() - t) * 10:>10.3f}")
+            print(f"{n:>10} {noise!s:>6} {(time.perf_counter() - t) * 10:>10.3f} "
+                  f"{(time.process_time() - cpu) * 10:>7.3f}")
 
 
 def table_sweep():

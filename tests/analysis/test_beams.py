@@ -214,7 +214,17 @@ def test_i1_and_modal_mass(paper_bar):
     # Paper: I₁ ≈ 2.1 (uniform-density convention); consistent with the model, ≈ 2.28.
     assert paper_bar.i1(include_cavity=False) == pytest.approx(2.1, abs=0.05)
     assert 2.0 < i1 < 2.5
-    assert paper_bar.mass / paper_bar.modal_mass() == pytest.approx(i1, rel=1e-12)
+    # I₁ by a different method: the exact root of the loaded bar's determinant for a tiny
+    # point mass m gives dω/dm = −ω₀I₁/(2M₀) (Eq. `pertheory`); Richardson on m, 2m removes
+    # the O(m²) term. The modal integral (modal_mass) must agree with it.
+    w0 = paper_bar.fundamental().omega
+    m = 1e-5
+    wa, wb = (paper_bar.modes(k * m, seeds_hz=[3014.0])[0].omega for k in (1, 2))
+    slope = 2 * (wa - w0) / m - (wb - w0) / (2 * m)
+    i1_roots = -2 * paper_bar.mass * slope / w0
+    assert abs(i1_roots.imag) < 1e-9 * i1_roots.real
+    assert i1 == pytest.approx(i1_roots.real, rel=3e-9)  # agree to 3e-10
+    assert paper_bar.modal_mass() == pytest.approx(paper_bar.mass / i1_roots.real, rel=3e-9)
     # A uniform free–free Euler–Bernoulli bar: I₁ = w(0)²/mean(w²) = 1.4737 (closed form of
     # the βL = 4.730 mode, normalised ∫w² = L so that w(end)² = 4).
     slender = CavityBar(Bar(2.0, 0.01, 0.01, RHO, VC, VS), 0.0, 0.0)

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.optimize import brentq
 
 from analysis import contacts as C
 
@@ -42,12 +43,14 @@ def test_hertz_stiffness_at_depth_order_of_magnitude():
     R, phi, z = 100e-6, 0.6, 0.0254
     p = phi * C.GLASS["density"] * C.STANDARD_GRAVITY * z
     force = 4 * math.pi * R**2 * p / (phi * 6)
-    e_star = C.effective_young(C.GLASS["young"], C.GLASS["poisson"])
-    k = (6 * force * (R / 2) * e_star**2) ** (1 / 3)  # two beads: R* = R/2
+    k = C.hertz_normal_stiffness(force, R / 2, C.GLASS["young"], C.GLASS["poisson"],
+                                 C.GLASS["young"], C.GLASS["poisson"])  # two beads: R* = R/2
     assert 1e4 < k < 4e4
-    # hertz_normal_stiffness is the same law with R* = R (a flat)
-    assert C.hertz_normal_stiffness(force, R / 2, C.GLASS["young"], C.GLASS["poisson"],
-                                    C.GLASS["young"], C.GLASS["poisson"]) == pytest.approx(k)
+    # against Johnson's route (Contact Mechanics, §4.2): the contact radius
+    # a = (3FR*/4E*)^(1/3) and the tangent stiffness dF/dδ = 2aE*
+    e_star = C.effective_young(C.GLASS["young"], C.GLASS["poisson"])
+    a = (3 * force * (R / 2) / (4 * e_star)) ** (1 / 3)
+    assert k == pytest.approx(2 * a * e_star, rel=1e-12)
 
 
 def test_hertz_law_consistency():
@@ -82,11 +85,28 @@ def test_mixing_rules():
     np.testing.assert_allclose(C.effective_radius([1.0, 2.0], [1.0, 6.0]), [0.5, 1.5])
 
 
-def test_rayleigh_time():
-    r, rho, G, nu = 82e-6, 19300.0, 161e9, 0.28
-    expected = math.pi * r * math.sqrt(rho / G) / (0.1631 * nu + 0.8766)
-    assert C.rayleigh_time(r, rho, G, nu) == pytest.approx(expected, rel=1e-15)
-    assert 1e-9 < expected < 1e-7
+def _rayleigh_speed_ratio(nu):
+    """c_R/c_S: the root of Rayleigh's secular equation (2 − ξ²)² = 4√(1 − ξ²c_S²/c_P²)√(1 − ξ²).
+    """
+    s2 = (1 - 2 * nu) / (2 * (1 - nu))  # (c_S/c_P)²
+
+    def secular(x):
+        return (2 - x**2) ** 2 - 4 * math.sqrt(1 - x**2 * s2) * math.sqrt(1 - x**2)
+
+    return brentq(secular, 0.5, 1 - 1e-9, xtol=1e-14)
+
+
+def test_rayleigh_time_is_the_rayleigh_wave_transit():
+    # the exact Rayleigh speed: c_R/c_S = 0.9194 at ν = 1/4 (Rayleigh 1885; e.g. Achenbach,
+    # Wave Propagation in Elastic Solids, §5.11), 0.8740 at ν = 0
+    assert _rayleigh_speed_ratio(0.25) == pytest.approx(0.91940, abs=5e-5)
+    assert _rayleigh_speed_ratio(0.0) == pytest.approx(0.87403, abs=5e-5)
+    # T_R = πr/c_R: the linear fit 0.1631ν + 0.8766 of c_R/c_S is within 0.3 % of it over
+    # 0 ≤ ν < 1/2 (measured: 2.9e-3 at ν = 0, 2.2e-3 at 0.28)
+    r, rho, G = 82e-6, 19300.0, 161e9  # a tungsten grain
+    for nu in (0.0, 0.1, 0.2, 0.28, 0.4, 0.49):
+        exact = math.pi * r / (_rayleigh_speed_ratio(nu) * math.sqrt(G / rho))
+        assert C.rayleigh_time(r, rho, G, nu) == pytest.approx(exact, rel=4e-3), nu
 
 
 @pytest.mark.parametrize("call, match", [

@@ -98,7 +98,31 @@ def test_aaa_noisy_data_clean_and_accurate():
     # every pole near the window is a true one (no Froissart doublets left)
     for z in near:
         assert np.min(np.abs(truth - z)) < 1e-2
-    assert r.doublets_removed >= 0
+
+
+def test_aaa_doublet_removal_drops_spurious_poles(monkeypatch):
+    # At a tolerance near the noise (2e-6 for noise 1e-6) AAA places poles among the samples;
+    # the removal of Froissart doublets drops most of them (spurious: more than 0.01 from
+    # every true pole of F, within 0.5 of the real axis). Measured: 9 removed, 13 → 5 left.
+    import analysis.rational as rational
+
+    rng = np.random.default_rng(2)
+    x = np.linspace(3, 9, 200)
+    y = F(x) * (1 + 1e-6 * (rng.standard_normal(200) + 1j * rng.standard_normal(200)) / 2**0.5)
+    truth = _poles_in(2.0, 10.0)
+
+    def spurious(r):
+        p = r.poles()
+        far = np.array([np.min(np.abs(truth - z)) > 1e-2 for z in p], bool)
+        return int(np.sum(far & (p.real > 3) & (p.real < 9) & (np.abs(p.imag) < 0.5)))
+
+    cleaned = continuation(x, y, rtol=2e-6)
+    monkeypatch.setattr(rational, "CLEANUP_ROUNDS", 0)
+    raw = continuation(x, y, rtol=2e-6)
+    assert raw.doublets_removed == 0
+    assert cleaned.doublets_removed > 0
+    assert spurious(cleaned) <= spurious(raw) // 2
+    assert np.max(np.abs(cleaned(LINE) / F(LINE) - 1)) < 1e-4
 
 
 def test_aaa_default_rtol_on_noise_vs_tied_rtol():

@@ -7,7 +7,6 @@ Synthetic responses a(ω) = Σ r/(ω − p) − r*/(ω + p*) + background with p
 in test_resonances.py; the truth is the p put in.
 """
 
-import time
 
 import numpy as np
 import pytest
@@ -29,12 +28,6 @@ def match(found, f_hz, q):
     return found[k].f_hz - f_hz, found[k].q / q - 1
 
 
-def timed(*args, **kw):
-    t0 = time.perf_counter()
-    out = find_resonances(*args, **kw)
-    return out, time.perf_counter() - t0
-
-
 @pytest.fixture(scope="module")
 def empty_bar():
     """The virtual rig's empty bar (3014 Hz, Q 1004 by calibration) on 2.5–3.5 kHz."""
@@ -45,7 +38,7 @@ def empty_bar():
 
 
 @pytest.mark.parametrize("noise", ["relative", "additive"])
-def test_dense_scan_2001_points_fast_and_accurate(empty_bar, noise):
+def test_dense_scan_2001_points_accurate(empty_bar, noise):
     bar, mode = empty_bar
     f = np.linspace(2500.0, 3500.0, 2001)  # 0.5 Hz steps
     a0 = bar.transfer(2 * np.pi * f + 0j)
@@ -53,9 +46,9 @@ def test_dense_scan_2001_points_fast_and_accurate(empty_bar, noise):
     # relative 1e-3 (drive noise), or additive 1e-5 of the peak (sensor noise: 1e-5 relative
     # at the peak, ~5e-3 far from it)
     a = a0 * (1 + 1e-3 * eps) if noise == "relative" else a0 + 1e-5 * np.abs(a0).max() * eps
-    plain, t_plain = timed(f, a, refine=False)
-    refined, t_refined = timed(f, a)
-    assert t_plain < 5.0 and t_refined < 5.0  # ≈ 0.05 s each on an idle core
+    # (time against error: benchmarks/bench_resonances.py, scan-size table)
+    plain = find_resonances(f, a, refine=False)
+    refined = find_resonances(f, a)
     assert len(plain) == 1 and len(refined) == 1
     df, dq = match(plain, mode.f_hz, mode.q)
     assert abs(df) < 0.01 and abs(dq) < 0.02
@@ -68,8 +61,7 @@ def test_very_dense_scan_20001_points(empty_bar):
     f = np.linspace(2500.0, 3500.0, 20001)  # 0.05 Hz steps
     a0 = bar.transfer(2 * np.pi * f + 0j)
     a = a0 * (1 + 1e-3 * complex_noise(f.size, 4))
-    refined, dt = timed(f, a)
-    assert dt < 10.0  # ≈ 0.5 s on an idle core
+    refined = find_resonances(f, a)
     assert len(refined) == 1
     df, dq = match(refined, mode.f_hz, mode.q)
     assert abs(df) < 0.005 and abs(dq) < 0.002

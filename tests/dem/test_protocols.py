@@ -1,7 +1,6 @@
 """Protocols change the packing fraction in the expected direction; prepare() caches."""
 
 import copy
-import time
 
 import numpy as np
 import pytest
@@ -56,18 +55,19 @@ def test_vibration_densifies_and_tapping_loosens_it(poured):
 def test_prepare_caches_and_reports(tmp_path):
     scene = cup_scene(40, friction=0.3, seed=3, cup_radius=0.005, fill_height=0.005)
     calls = []
-    t0 = time.perf_counter()
     pk = prepare(scene, "pour", cache=tmp_path, progress=lambda done, total: calls.append(done))
-    t1 = time.perf_counter()
     assert calls and isinstance(pk, Packing) and len(pk) == 40
     assert pk.provenance["engine"] == "numba" and pk.provenance["protocol"] == ["pour"]
     assert pk.provenance["seed"] == 3
     files = list(tmp_path.glob("*.h5"))
     assert len(files) == 1
-    again = prepare(scene, "pour", cache=tmp_path)
-    t2 = time.perf_counter()
+    stamp = files[0].stat().st_mtime_ns
+    again_calls = []
+    again = prepare(scene, "pour", cache=tmp_path,
+                    progress=lambda done, total: again_calls.append(done))
     np.testing.assert_array_equal(again.positions, pk.positions)
-    assert t2 - t1 < 0.5 * (t1 - t0)
+    # read from the cache: no step simulated, the file not rewritten
+    assert again_calls == [] and files[0].stat().st_mtime_ns == stamp
     d = diagnostics(pk)
     assert d["n_particles"] == 40 and 0 <= d["rattler_fraction"] <= 1
     # static: the elastic contact forces balance the weight within a few per cent

@@ -41,7 +41,6 @@ def test_demo_end_to_end(tmp_path, capsys):
     import json
 
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["wall_time_s"] < 180
     assert summary["q0"] == pytest.approx(1004.0, rel=0.02)
     assert summary["bar_empty_points"] < summary["uniform_points"] / 5
     assert summary["ringdown_empty"]["alpha"] == pytest.approx(

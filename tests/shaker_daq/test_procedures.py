@@ -33,16 +33,13 @@ def test_empty_cup_calibration_gives_cup_mass(station, tmp_path):
     assert abs(cal.results["cup_mass_imag"]) < 1e-3 * cal.results["cup_mass"]
 
 
-def test_cup_sweep_400_points_under_10_s(station, tmp_path):
+def test_cup_sweep_400_points(station, tmp_path):
+    # (its wall time, budget 10 s: benchmarks/bench_app.py, table 1)
     m_c = station.rig.lab.cup.mass
-    t = time.perf_counter()
     res = CupSweep(station, LinearPlan(100.0, 10000.0, 400), cup_mass=m_c,
                    out=tmp_path / "cup.h5").run()
-    wall = time.perf_counter() - t
-    print(f"400-point cup sweep: {wall:.2f} s wall")
     assert res.ok, res.message
     assert res.n_points == 400
-    assert wall < 10.0
     # ω → 0: M̃ tends to the static mass of the grains (paper §sec:expproc)
     static = station.rig.lab.medium.static_mass
     assert res.results["low_frequency_mass"] == pytest.approx(static, rel=0.02)

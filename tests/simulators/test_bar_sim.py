@@ -54,8 +54,8 @@ def test_scan_peaks_at_f0_with_q0(empty_lab):
     freqs = np.arange(F0 - 12, F0 + 12, 0.1)
     a = bar_scan(empty_lab, freqs)
     f_pk, q = half_power(freqs, np.abs(a) ** 2 / freqs**2)
-    assert abs(f_pk / F0 - 1) < 1e-3  # the paper quotes ±0.1 %; in fact far better
-    assert abs(q / Q0 - 1) < 0.01
+    assert f_pk == pytest.approx(F0, rel=1e-3)  # the paper quotes ±0.1 %; in fact far better
+    assert q == pytest.approx(Q0, rel=0.01)
     # phase turns by 90° between the half-power points
     k = np.argmax(np.abs(a))
     assert 1.0 < abs(np.angle(a[k + 10] / a[k - 10])) < 2.2
@@ -73,13 +73,13 @@ def test_ringdown_decays_at_alpha0(empty_lab):
     assert lab.generator[2].output is False  # the ring-down switched ch 2 off
     assert np.max(np.abs(v["drive_bar"])) < 1e-3
     x = v["accel_bar"].astype(float)
-    assert abs(np.max(np.abs(x[:20])) / steady - 1) < 0.02  # starts from the steady state
+    assert np.max(np.abs(x[:20])) == pytest.approx(steady, rel=0.02)  # starts from the steady state
     t = np.arange(n) / fs
     env = np.abs(hilbert(x))
     sl = slice(n // 20, n // 2)
     slope = np.polyfit(t[sl], np.log(env[sl]), 1)[0]
     alpha0 = np.pi * F0 / Q0  # ≈ 9.43 neper/s
-    assert abs(-slope / alpha0 - 1) < 0.02
+    assert -slope == pytest.approx(alpha0, rel=0.02)
     # the ringing frequency is the mode's, not the drive's
     assert t0 < lab.clock.time()
 
@@ -101,7 +101,7 @@ def test_loaded_bar_peak_at_mode_of_beams():
     a = bar_scan(lab, freqs, n=1024)
     f_pk, _ = half_power(freqs, np.abs(a) ** 2 / freqs**2)
     # a lossy, frequency-dependent load: peak of |a|²/ω² within a tenth of a linewidth
-    assert abs(f_pk - mode.f_hz) < 0.1 * mode.f_hz / mode.q
+    assert f_pk == pytest.approx(mode.f_hz, abs=0.1 * mode.f_hz / mode.q)
     assert mode.f_hz < F0 and mode.q < Q0 / 5
 
 

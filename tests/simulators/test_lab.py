@@ -1,6 +1,5 @@
 """The lab model through Lab.acquire + analysis.phasors.demodulate (issue 3 acceptance)."""
 
-import time
 
 import numpy as np
 import pytest
@@ -63,7 +62,7 @@ def test_liquid_adds_its_mass_at_100_hz():
     m = (F / ((a + b) / 2)).real
     assert abs(m / (M_C + m_liquid) - 1) < 5e-3
     # the liquid is resolved, not lost in the tolerance: ≈ 12.6 g on ≈ 150 g
-    assert abs((m - M_C) / m_liquid - 1) < 0.05
+    assert m - M_C == pytest.approx(m_liquid, rel=0.05)
 
 
 def test_wobble_seen_by_each_accelerometer_cancelled_by_mean(empty_lab):
@@ -96,7 +95,7 @@ def test_fluorocarbon_quarter_wave_resonance_where_model_one_puts_it():
                                                       "accel_b": 10.0})
         mags.append(abs(F / ((a + b) / 2) - M_C))
     f_peak = freqs[np.argmax(mags)]
-    assert abs(f_peak / f_q - 1) < 0.01
+    assert f_peak == pytest.approx(f_q, rel=0.01)
     assert max(mags) > 3 * medium.static_mass
 
 
@@ -223,15 +222,3 @@ def test_bad_input_raises(empty_lab):
         Lab(seed=-1)
 
 
-def test_acquire_is_fast(empty_lab):
-    drive(empty_lab, 1234.0)
-    drive(empty_lab, 3014.0, channel=2)
-    names = ["force", "accel_a", "accel_b", "accel_bar", "drive"]
-    empty_lab.acquire(names, FS, 8192, 10.0)
-    n_rep = 40
-    t = time.perf_counter()
-    for _ in range(n_rep):
-        empty_lab.acquire(names, FS, 8192, 10.0)
-    per = (time.perf_counter() - t) / n_rep
-    assert per < 20e-3  # ≈ 1–2 ms idle, ≈ 5 ms at load 10 on 2 cores; loose on purpose
-    empty_lab.generator[2].output = False

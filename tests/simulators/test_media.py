@@ -63,8 +63,17 @@ def test_granular_continuum(preset):
     parts = g.split(W[:50])
     assert np.allclose(parts["bottom"] + parts["side"], parts["total"])
     assert np.allclose(parts["total"], m[:50])
-    # scalar calls are cached and agree with the vectorised path
-    assert g.effective_mass(W[100]) == g.effective_mass(W[100])
+    # scalar calls agree with the vectorised path and are cached: the model is evaluated once
+    # per frequency, however often it is asked
+    calls = []
+    model = g._effective_mass
+    g._effective_mass = lambda w: calls.append(w) or model(w)
+    w = W[100] * (1 + 1e-9)  # a frequency nothing asked for yet
+    first = g.effective_mass(w)
+    assert g.effective_mass(w) == first and len(calls) == 1
+    g.effective_mass(W[101] * (1 + 1e-9))
+    assert len(calls) == 2
+    del g._effective_mass
     assert np.isclose(g.effective_mass(W[100]), m[100], rtol=1e-12)
     # complex ω (analytic continuation) is accepted
     assert np.isfinite(g.effective_mass(2 * np.pi * (3000 - 200j)))

@@ -95,7 +95,7 @@ def test_seeded_records_reproduce():
 def test_empty_cup_mass_at_100_hz(empty):
     _, _, m = empty.mass(100.0)
     m_c = _cup_mass(empty.rig.lab.cup)
-    assert abs(m - m_c) / m_c < 0.005
+    assert m == pytest.approx(m_c, rel=0.005)
     assert abs(m.imag) / m_c < 0.005
 
 
@@ -108,8 +108,8 @@ def test_liquid_adds_its_mass():
         cup = rig.lab.cup
         liquid = WATER.density * np.pi * cup.cavity_radius**2 * cup.cavity_depth  # full cavity
         expected = _cup_mass(cup) + liquid
-        assert abs(m - expected) / expected < 0.005
-        assert abs(m.real - _cup_mass(cup) - liquid) / liquid < 0.02
+        assert m == pytest.approx(expected, rel=0.005)
+        assert m.real - _cup_mass(cup) == pytest.approx(liquid, rel=0.02)
         bench.close()
 
 
@@ -143,7 +143,7 @@ def test_fluorocarbon_quarter_wave_near_6_khz():
         freqs = np.arange(5400.0, 6601.0, 20.0)
         m2 = np.array([(bench.mass(f, amplitude=0.2)[2] - m_c).imag for f in freqs])
         bench.close()
-    assert abs(freqs[np.argmax(m2)] - f_q) / f_q < 0.01          # M₂ peaks at λ/4
+    assert freqs[np.argmax(m2)] == pytest.approx(f_q, rel=0.01)          # M₂ peaks at λ/4
     assert np.all(m2 > -1e-4)                                     # passive: ωM₂ ≥ 0
 
 
@@ -174,14 +174,14 @@ def test_empty_bar_scan_peaks_at_3014_hz_q_1004(empty):
     h = np.asarray(h)
     assert abs(freqs[np.argmax(np.abs(h))] - 3014.0) <= 0.5
     f0, q = _fit_single_mode(freqs, h)
-    assert abs(f0 - 3014.0) / 3014.0 < 0.01
-    assert abs(q - 1004.0) / 1004.0 < 0.01
+    assert f0 == pytest.approx(3014.0, rel=0.01)
+    assert q == pytest.approx(1004.0, rel=0.01)
     (res,) = find_resonances(freqs, h)                    # continuation + Muller + refinement
-    assert abs(res.f_hz - 3014.0) / 3014.0 < 0.01
-    assert abs(res.q - 1004.0) / 1004.0 < 0.01
+    assert res.f_hz == pytest.approx(3014.0, rel=0.01)
+    assert res.q == pytest.approx(1004.0, rel=0.01)
     hp = half_power(freqs, h)
-    assert abs(hp.f_hz - 3014.0) / 3014.0 < 0.01
-    assert abs(hp.q - 1004.0) / 1004.0 < 0.05              # half-power on 0.5 Hz steps
+    assert hp.f_hz == pytest.approx(3014.0, rel=0.01)
+    assert hp.q == pytest.approx(1004.0, rel=0.05)              # half-power on 0.5 Hz steps
 
 
 def test_empty_bar_ringdown_alpha(empty):
@@ -202,7 +202,7 @@ def test_empty_bar_ringdown_alpha(empty):
         t_mid.append(rec.t[sl].mean())
     slope = np.polyfit(t_mid, np.log(amp), 1)[0]
     alpha0 = np.pi * 3014.0 / 1004.0                              # ≈ 9.43 neper/s
-    assert abs(-slope - alpha0) / alpha0 < 0.02
+    assert -slope == pytest.approx(alpha0, rel=0.02)
 
 
 @pytest.mark.parametrize("scene", ["granular", "viscous"])
@@ -214,5 +214,5 @@ def test_measured_mass_is_the_media_effective_mass(scene):
         for f in (500.0, 2500.0):
             m = bench.mass(f, amplitude=0.5)[2] - m_c
             expected = complex(rig.lab.medium.effective_mass(2 * np.pi * f))
-            assert abs(m - expected) / abs(expected) < 0.01
+            assert m == pytest.approx(expected, rel=0.01)
         bench.close()
