@@ -20,9 +20,11 @@ import hashlib
 import json
 import logging
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from simulators.dem.response import ReducedModel, linear_response
 
@@ -131,7 +133,18 @@ class DEMMedium(_Base):
         log.info("DEM medium %r: building the reduced model of %d grains (%d DOF) over "
                  "%g-%g Hz (cached afterwards)", self.name, self.packing.n_particles,
                  self.system.n_dof, *self.band_hz)
-        self._rom = self.system.rom(self.candidates(), tol=self.rom_tol)
+        # a one-off build (minutes for 5 000 grains): a progress bar of its own, with the
+        # elapsed time, on a terminal
+        bar = tqdm(total=40, desc="DEM reduced model (once)", unit="shift", leave=False,
+                   disable=not sys.stderr.isatty())
+
+        def progress(n, total, change):
+            bar.total = total
+            bar.update(n - bar.n)
+            bar.set_postfix(change=f"{change:.1e}", tol=f"{self.rom_tol:.0e}")
+
+        with bar:
+            self._rom = self.system.rom(self.candidates(), tol=self.rom_tol, verbose=progress)
         log.info("DEM medium %r: reduced model of size %d from %d shifts in %.0f s, estimated "
                  "error %.1e", self.name, self._rom.size, len(self._rom.shifts),
                  self._rom.build_time, self._rom.estimate)
@@ -206,7 +219,7 @@ def default_dem_medium(seed=0, n_particles=5000, **params):
     logging.getLogger(__name__).info(
         "default cup: %d grains, seed %d (prepared once by pouring, ~10 min for 5 000 grains, "
         "then read from the cache)", n_particles, seed)
-    packing = prepare(cup_scene(n_particles, seed=seed))
+    packing = prepare(cup_scene(n_particles, seed=seed), progress=sys.stderr.isatty() or None)
     med = DEMMedium(packing, **params)
     _DEFAULT[key] = med
     return med
@@ -215,6 +228,7 @@ def default_dem_medium(seed=0, n_particles=5000, **params):
 def scene_medium(seed=0, packing=None, **params):
     """The medium of the virtual rig's ``granular-dem`` scene: `packing` linearised, or by
     default the cached 5 000-grain cup (:func:`default_dem_medium`)."""
-    if packing is not None:
-        return DEMMedium(packing, **params)
-    return default_dem_medium(seed=seed, **params)
+    med = DEMMedium(packing, **params) if packing is not None else \
+        default_dem_medium(seed=seed, **params)
+    med.rom  # noqa: B018 - the one-off build happens here, so no sweep's ETA includes it
+    return med

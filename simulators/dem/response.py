@@ -900,7 +900,9 @@ class ReducedModel:
                     diff = np.abs(cur.sum(axis=1) - prev.sum(axis=1)) / scale
                 est = float(diff.max())
                 history.append((len(shifts), V.shape[1], est))
-                if verbose:
+                if callable(verbose):   # a progress callback f(shifts, max_shifts, change)
+                    verbose(len(shifts), max_shifts, est)
+                elif verbose:
                     print(f"  shift {len(shifts)}: basis {V.shape[1]}, change {est:.2e}, "
                           f"{time.perf_counter() - t0:.0f} s", flush=True)
                 if est < tol:

@@ -110,3 +110,17 @@ def test_granular_dem_scene_through_the_drivers(packing, tmp_path, monkeypatch):
             assert abs(f_over_a(f) - cup_mass - expected) < 0.01 * abs(expected)
         gen.close()
         daq.close()
+
+
+def test_reduced_model_build_reports_progress(packing):
+    """The one-off build calls its progress callback once per pass, the shift count growing,
+    the last change below the tolerance (the estimate the model reports)."""
+    calls = []
+    system = linear_response(packing, beta=0.2)  # (beta 0.1: a cached system with its model)
+    w = 2 * np.pi * np.geomspace(500.0, 40000.0, 60) + 0j
+    rom = system.rom(w, tol=1e-8, verbose=lambda n, total, change: calls.append((n, total,
+                                                                                 change)))
+    assert calls, "no progress reported"
+    shifts = [n for n, _, _ in calls]
+    assert shifts == sorted(shifts) and all(t == 40 for _, t, _ in calls)
+    assert calls[-1][2] == rom.estimate < 1e-8
