@@ -42,7 +42,7 @@ def test_cup_sweep_400_points(station, tmp_path):
     assert res.n_points == 400
     # ω → 0: M̃ tends to the static mass of the grains (paper §sec:expproc)
     static = station.rig.lab.medium.static_mass
-    assert res.results["low_frequency_mass"] == pytest.approx(static, rel=0.02)
+    assert res.results["low_frequency_mass"] == pytest.approx(static, rel=6e-3)  # 6e-4
     # passivity: ω M₂ ≥ 0 (e^(−iωt) convention)
     assert res.results["passive_fraction"] > 0.97
     data = read_run(tmp_path / "cup.h5")

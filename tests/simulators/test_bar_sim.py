@@ -54,8 +54,8 @@ def test_scan_peaks_at_f0_with_q0(empty_lab):
     freqs = np.arange(F0 - 12, F0 + 12, 0.1)
     a = bar_scan(empty_lab, freqs)
     f_pk, q = half_power(freqs, np.abs(a) ** 2 / freqs**2)
-    assert f_pk == pytest.approx(F0, rel=1e-3)  # the paper quotes ±0.1 %; in fact far better
-    assert q == pytest.approx(Q0, rel=0.01)
+    assert f_pk == pytest.approx(F0, rel=2e-6)  # the paper quotes ±0.1 %; measured 1.6e-7
+    assert q == pytest.approx(Q0, rel=2e-4)  # measured 1.8e-5
     # phase turns by 90° between the half-power points
     k = np.argmax(np.abs(a))
     assert 1.0 < abs(np.angle(a[k + 10] / a[k - 10])) < 2.2
@@ -79,7 +79,7 @@ def test_ringdown_decays_at_alpha0(empty_lab):
     sl = slice(n // 20, n // 2)
     slope = np.polyfit(t[sl], np.log(env[sl]), 1)[0]
     alpha0 = np.pi * F0 / Q0  # ≈ 9.43 neper/s
-    assert -slope == pytest.approx(alpha0, rel=0.02)
+    assert -slope == pytest.approx(alpha0, rel=6e-4)  # measured 6e-5
     # the ringing frequency is the mode's, not the drive's
     assert t0 < lab.clock.time()
 

@@ -62,7 +62,7 @@ def test_liquid_adds_its_mass_at_100_hz():
     m = (F / ((a + b) / 2)).real
     assert abs(m / (M_C + m_liquid) - 1) < 5e-3
     # the liquid is resolved, not lost in the tolerance: ≈ 12.6 g on ≈ 150 g
-    assert m - M_C == pytest.approx(m_liquid, rel=0.05)
+    assert m - M_C == pytest.approx(m_liquid, rel=0.01)  # measured 9e-4
 
 
 def test_wobble_seen_by_each_accelerometer_cancelled_by_mean(empty_lab):

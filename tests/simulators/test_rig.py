@@ -95,8 +95,8 @@ def test_seeded_records_reproduce():
 def test_empty_cup_mass_at_100_hz(empty):
     _, _, m = empty.mass(100.0)
     m_c = _cup_mass(empty.rig.lab.cup)
-    assert m == pytest.approx(m_c, rel=0.005)
-    assert abs(m.imag) / m_c < 0.005
+    assert m == pytest.approx(m_c, rel=5e-5)  # measured 5e-6
+    assert abs(m.imag) / m_c < 5e-5
 
 
 def test_liquid_adds_its_mass():
@@ -108,8 +108,8 @@ def test_liquid_adds_its_mass():
         cup = rig.lab.cup
         liquid = WATER.density * np.pi * cup.cavity_radius**2 * cup.cavity_depth  # full cavity
         expected = _cup_mass(cup) + liquid
-        assert m == pytest.approx(expected, rel=0.005)
-        assert m.real - _cup_mass(cup) == pytest.approx(liquid, rel=0.02)
+        assert m == pytest.approx(expected, rel=6e-5)  # measured 6e-6
+        assert m.real - _cup_mass(cup) == pytest.approx(liquid, rel=6e-4)  # 6e-5
         bench.close()
 
 
@@ -174,14 +174,16 @@ def test_empty_bar_scan_peaks_at_3014_hz_q_1004(empty):
     h = np.asarray(h)
     assert abs(freqs[np.argmax(np.abs(h))] - 3014.0) <= 0.5
     f0, q = _fit_single_mode(freqs, h)
-    assert f0 == pytest.approx(3014.0, rel=0.01)
-    assert q == pytest.approx(1004.0, rel=0.01)
+    # tolerances ~10x the errors measured (in brackets): a shift of a tenth of a line width
+    # (0.3 Hz, 1e-4) fails every one of them
+    assert f0 == pytest.approx(3014.0, rel=1.5e-6)          # (1.2e-7)
+    assert q == pytest.approx(1004.0, rel=1e-5)             # (8e-7)
     (res,) = find_resonances(freqs, h)                    # continuation + Muller + refinement
-    assert res.f_hz == pytest.approx(3014.0, rel=0.01)
-    assert res.q == pytest.approx(1004.0, rel=0.01)
+    assert res.f_hz == pytest.approx(3014.0, rel=5e-9)      # (5e-10)
+    assert res.q == pytest.approx(1004.0, rel=2e-5)         # (1.9e-6)
     hp = half_power(freqs, h)
-    assert hp.f_hz == pytest.approx(3014.0, rel=0.01)
-    assert hp.q == pytest.approx(1004.0, rel=0.05)              # half-power on 0.5 Hz steps
+    assert hp.f_hz == pytest.approx(3014.0, rel=2e-6)       # (1.8e-7)
+    assert hp.q == pytest.approx(1004.0, rel=5e-5)          # (4.1e-6), on 0.5 Hz steps
 
 
 def test_empty_bar_ringdown_alpha(empty):
@@ -202,7 +204,7 @@ def test_empty_bar_ringdown_alpha(empty):
         t_mid.append(rec.t[sl].mean())
     slope = np.polyfit(t_mid, np.log(amp), 1)[0]
     alpha0 = np.pi * 3014.0 / 1004.0                              # ≈ 9.43 neper/s
-    assert -slope == pytest.approx(alpha0, rel=0.02)
+    assert -slope == pytest.approx(alpha0, rel=1e-4)  # measured 9e-6
 
 
 @pytest.mark.parametrize("scene", ["granular", "viscous"])
@@ -214,5 +216,5 @@ def test_measured_mass_is_the_media_effective_mass(scene):
         for f in (500.0, 2500.0):
             m = bench.mass(f, amplitude=0.5)[2] - m_c
             expected = complex(rig.lab.medium.effective_mass(2 * np.pi * f))
-            assert m == pytest.approx(expected, rel=0.01)
+            assert m == pytest.approx(expected, rel=3e-4)  # measured 2.7e-5
         bench.close()
