@@ -77,9 +77,9 @@ def plot_cup(filled, path, *, empty=None, cup_mass=None, log_x=False, title=None
             a_.set_xscale("log")
         _plain_log_ticks(ax[2, 0].xaxis)
         _plain_log_ticks(ax[2, 1].xaxis)
-    ax[0, 0].legend(fontsize=8)
-    ax[1, 0].legend(fontsize=8)
-    ax[2, 0].legend(fontsize=8)
+    for a_ in (ax[0, 0], ax[1, 0], ax[2, 0]):
+        if a_.get_legend_handles_labels()[0]:
+            a_.legend(fontsize=8)
     for a_ in ax.ravel():
         a_.grid(alpha=0.3)
     fig.suptitle(title or "Effective mass: force, acceleration, M̃ = F/a − M_c (Fig. F_a_m)")
@@ -109,12 +109,13 @@ def plot_bar(scans, path, *, log_x=False, title=None):
     for row, (label, pts, res) in enumerate(scans):
         f, a, d = _sorted(pts, "accel_bar", "drive_bar")
         P = power(f, a)
-        ref = P.max() if P.max() > 0 else 1.0
+        hp = (res or {}).get("half_power")
+        # dB re the peak: the half-power analysis' interpolated peak when there is one
+        ref = hp["p_peak"] if hp else (P.max() if P.max() > 0 else 1.0)
         p_db = _db(P, ref)
         ph = _phase(a, d)
         ax[row, 0].plot(f, p_db, ".-", ms=2.5, lw=0.8, color="k", label="measured P")
         ax[row, 1].plot(f, ph, ".-", ms=2.5, lw=0.8, color="k", label="measured")
-        hp = (res or {}).get("half_power")
         if hp:
             fx = [hp["f_low_hz"], hp["f_high_hz"]]
             ax[row, 0].plot(fx, [_db(0.5 * hp["p_peak"], ref)] * 2, "o", mfc="none", mec="red",
@@ -183,13 +184,14 @@ def plot_ringdown(t, x, path, *, fit=None, title=None):
     """A ring-down record: its envelope |x + iH[x]| (the analytic signal) on a log axis with
     the fitted decay A e^(−αt) (top), and a zoom on the first carrier periods (bottom).
 
-    The analytic signal rings at the record's ends (its periodic extension jumps there): 2 %
-    of the record at each end is left out of the envelope. ``fit``: the RingDown results
+    The analytic signal is computed on the record zero-padded to 4× its length (otherwise its
+    periodic extension jumps from the last sample to the first), and 2 % of the record at each
+    end, where it still rings, is left out of the envelope. ``fit``: the RingDown results
     (``alpha``, ``f_hz``; ``alpha_scan`` = πf/Q of the scan, drawn when present).
     """
     t = np.asarray(t, float)
     x = np.asarray(x, float)
-    env = np.abs(hilbert(x))
+    env = np.abs(hilbert(x, 4 * len(x))[:len(x)])  # zero-padded: no wrap-around at the end
     edge = max(1, len(t) // 50)
     te, env = t[edge:-edge], env[edge:-edge]
     fig, (top, zoom) = plt.subplots(2, 1, figsize=(8.5, 7), height_ratios=(3, 2))

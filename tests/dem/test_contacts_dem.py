@@ -24,6 +24,7 @@ def test_mixing_rules_closed_form():
     assert T == pytest.approx(math.pi * 1e-3 * math.sqrt(RHO * 2 * (1 + NU) / E) / (0.1631 * NU + 0.8766))
 
 
+@pytest.mark.timeout(900)  # ~1 min alone on 2 cores; 3-5 min measured under load 20
 @pytest.mark.parametrize("r1,r2", [(1e-3, 1e-3), (1e-3, 0.6e-3)])
 def test_hertz_and_mindlin_in_the_kernel(r1, r2):
     delta = 2e-6

@@ -42,6 +42,7 @@ def test_compaction_densifies(poured):
     assert _phi(s, scene) > phi0 + 0.003
 
 
+@pytest.mark.timeout(900)  # ~1 min alone on 2 cores; 3-5 min measured under load 20
 def test_vibration_densifies_and_tapping_loosens_it(poured):
     scene, sim, phi0 = poured
     s = copy.deepcopy(sim)

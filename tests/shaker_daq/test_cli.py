@@ -1,6 +1,7 @@
 """The ``shaker-daq`` command line: exit codes, TOML config, analyze, errors that say what to fix."""
 
 import json
+import math
 
 import pytest
 
@@ -52,9 +53,10 @@ def test_bar_scan_and_analyze_resonances(tmp_path, capsys):
     (res,) = summary["resonances"]
     assert set(res) >= {"f_hz", "q", "alpha"}
     # the paper's empty bar: 3014 Hz, Q 1004, α = π f/Q ≈ 9.4 1/s
-    assert res["f_hz"] == pytest.approx(3014.0, rel=1e-3)
-    assert res["q"] == pytest.approx(1004.0, rel=0.02)
-    assert res["alpha"] == pytest.approx(3.14159265 * 3014.0 / 1004.0, rel=0.02)
+    # (tolerances ~10× the errors measured: 3.5e-9, 3.8e-6, 3.8e-6)
+    assert res["f_hz"] == pytest.approx(3014.0, rel=5e-8)
+    assert res["q"] == pytest.approx(1004.0, rel=5e-5)
+    assert res["alpha"] == pytest.approx(math.pi * 3014.0 / 1004.0, rel=5e-5)
 
 
 def test_toml_config_and_flag_override(tmp_path):
@@ -98,8 +100,8 @@ def test_ringdown_command_finds_its_resonance(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     rd = summary["ringdown"]
     # α₀ = π f₀/Q₀ of the paper's empty bar (3014 Hz, Q 1004)
-    assert rd["alpha"] == pytest.approx(3.14159265 * 3014.0 / 1004.0, rel=0.02)
-    assert rd["alpha_ratio"] == pytest.approx(1.0, abs=0.02)
+    assert rd["alpha"] == pytest.approx(math.pi * 3014.0 / 1004.0, rel=1e-4)  # (6.3e-6)
+    assert rd["alpha_ratio"] == pytest.approx(1.0, abs=1e-4)  # (5.4e-6)
     from shaker_daq.storage import read_run
 
     assert read_run(out).sample["relative_humidity"] == 0.43

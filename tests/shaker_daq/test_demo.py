@@ -19,16 +19,17 @@ def test_ringdown_empty_bar_matches_pi_f_over_q():
         res = RingDown(st, 3014.0, q_scan=1004.0, contents="empty").run()
     assert res.ok, res.message
     alpha0 = math.pi * 3014.0 / 1004.0
-    assert res.results["alpha"] == pytest.approx(alpha0, rel=0.02)
-    assert res.results["f_hz"] == pytest.approx(3014.0, rel=1e-4)
+    assert res.results["alpha"] == pytest.approx(alpha0, rel=1e-4)  # (6.5e-6)
+    assert res.results["f_hz"] == pytest.approx(3014.0, rel=1e-8)  # (7e-10)
     t, x = res.extra["ring"]
     # the record decays: late amplitude ≈ early amplitude · e^(−α Δt)
     n = len(t) // 10
     early, late = np.abs(x[:n]).max(), np.abs(x[-n:]).max()
     dt = t[-n // 2] - t[n // 2]
-    assert late / early == pytest.approx(math.exp(-alpha0 * dt), rel=0.2)
+    assert late / early == pytest.approx(math.exp(-alpha0 * dt), rel=0.05)  # (6e-3)
 
 
+@pytest.mark.timeout(900)  # ~1 min alone on 2 cores; 3-5 min measured under load 20
 def test_demo_end_to_end(tmp_path, capsys):
     from silx.io import open as silx_open
     from silx.io.nxdata import get_default
@@ -41,10 +42,10 @@ def test_demo_end_to_end(tmp_path, capsys):
     import json
 
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["q0"] == pytest.approx(1004.0, rel=0.02)
+    assert summary["q0"] == pytest.approx(1004.0, rel=2e-5)  # (1.7e-6)
     assert summary["bar_empty_points"] < summary["uniform_points"] / 5
     assert summary["ringdown_empty"]["alpha"] == pytest.approx(
-        math.pi * summary["f0_hz"] / summary["q0"], rel=0.02)
+        math.pi * summary["f0_hz"] / summary["q0"], rel=5e-5)  # (5.3e-6)
 
     # exact modes of the virtual loaded bar, from the rig's medium (independent of the data)
     with Station.virtual("granular", seed=0) as st:

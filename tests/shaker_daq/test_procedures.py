@@ -29,7 +29,7 @@ def test_empty_cup_calibration_gives_cup_mass(station, tmp_path):
     cal = EmptyCupCalibration(station, LogPlan(50.0, 8000.0, 40), out=tmp_path / "cal.h5").run()
     assert cal.ok, cal.message
     # M_c from the cup's geometry and hardware (independent of F/a)
-    assert cal.results["cup_mass"] == pytest.approx(station.rig.lab.cup.mass, rel=5e-3)
+    assert cal.results["cup_mass"] == pytest.approx(station.rig.lab.cup.mass, rel=1e-5)  # 7e-7
     assert abs(cal.results["cup_mass_imag"]) < 1e-3 * cal.results["cup_mass"]
 
 
@@ -61,10 +61,11 @@ def test_adaptive_bar_scan_finds_q0(station, tmp_path):
     print(f"adaptive empty-bar scan: {res.n_points} points; uniform 0.5 Hz scan: {uniform}")
     assert res.n_points < uniform / 5
     (mode,) = [r for r in res.results["resonances"] if r["kind"] == "bar-like"]
-    # the paper's empty bar: f0 = 3014 Hz, Q0 = 1004
-    assert mode["q"] == pytest.approx(1004.0, rel=0.02)
-    assert mode["f_hz"] == pytest.approx(3014.0, rel=1e-3)
-    assert res.results["half_power"]["q"] == pytest.approx(1004.0, rel=0.02)
+    # the paper's empty bar: f0 = 3014 Hz, Q0 = 1004 (the rig's calibration); tolerances ~10×
+    # the errors measured (in brackets): a shift of a tenth of a line width fails
+    assert mode["q"] == pytest.approx(1004.0, rel=2e-5)                      # (1.1e-6)
+    assert mode["f_hz"] == pytest.approx(3014.0, rel=1e-9)                   # (9e-11)
+    assert res.results["half_power"]["q"] == pytest.approx(1004.0, rel=1e-4)  # (7e-6)
 
 
 def test_bad_plan_refused_before_any_instrument(station, tmp_path):
@@ -207,4 +208,4 @@ def test_under_resolved_half_power_is_flagged():
             assert "not resolved" in out["warnings"][0]
         else:
             assert out["half_power"]["points_in_width"] >= 10
-            assert out["half_power"]["q"] == pytest.approx(1004.0, rel=0.01)
+            assert out["half_power"]["q"] == pytest.approx(1004.0, rel=2e-7)  # 1.1e-8
