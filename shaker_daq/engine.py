@@ -401,6 +401,9 @@ class Procedure:
         acq.sample_rate = self.sample_rate_hz
         self._all_channels = list(acq.channels)
         self._units = {name: ch.units for name, ch in acq.channels.items()}
+        if st.averages > 1 and self.drive_channel not in self._all_channels:
+            raise ValueError(f"averaging needs the drive monitor {self.drive_channel!r} as a "
+                             f"phase reference; the acquisition has {self._all_channels}.")
         for c, r in (self._restore_ranges or {}).items():
             acq.channels[c].range = r
         self._length = None

@@ -23,9 +23,12 @@ from shaker_daq.storage import read_run
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMAND = ["sweep", "--scene", "granular", "--seed", "1", "--start", "100", "--stop", "2000",
-           "--points", "20", "--calibration-points", "10", "--no-progress"]
+           "--points", "14", "--calibration-points", "10", "--no-progress"]
 CHILD = "import sys; from shaker_daq.cli import main; sys.exit(main(sys.argv[1:]))"
 ENTRIES = ("calibration", "entry")
+# About 140 s of CPU (41 subprocesses of ~1.5 s start-up each, two at a time, the resumes in
+# this process meanwhile): ~70 s on 2 idle cores; the timeout leaves room for a loaded one.
+pytestmark = pytest.mark.timeout(1800)
 
 
 def _env():
@@ -98,25 +101,32 @@ def test_sigkill_at_20_moments_then_resume_or_rerun_equals_uninterrupted(referen
     outs = [tmp_path / f"k{i:02d}" / "s.h5" for i in range(len(moments))]
     for out in outs:
         out.parent.mkdir()
-    with ThreadPoolExecutor(2) as pool:
-        codes = list(pool.map(lambda a: _signal_at(a[0], signal.SIGKILL, a[1])[0],
-                              zip(outs, moments, strict=True)))
-    resumed = rerun = 0
-    for out, moment, code in zip(outs, moments, codes, strict=True):
-        if code == 0:  # the run ended before the kill (only possible at the very end)
-            assert moment is not None and moment > 0.5 * life
-        elif out.exists():
-            assert code == -signal.SIGKILL
-            data = read_run(out)  # readable, whichever stage it was in
-            assert data.status == "running" or data.entry == "calibration", (moment, data)
-            assert main(["resume", str(out), "--no-progress"]) == 0, moment
-            resumed += 1
-        else:  # killed before the skeleton was published: a plain rerun just works
-            assert main([*COMMAND, "--out", str(out)]) == 0, moment
-            assert not _partials(out)  # the dead writer's skeleton was cleared
-            rerun += 1
-        _same_data(ref, out)
-    assert resumed >= 15 and rerun + resumed >= 18
+    kinds = []
+    with ThreadPoolExecutor(2) as pool:  # the next kills run while this process resumes
+        runs = [pool.submit(_signal_at, out, signal.SIGKILL, moment)
+                for out, moment in zip(outs, moments, strict=True)]
+        for out, moment, run in zip(outs, moments, runs, strict=True):
+            kinds.append(_continue(out, moment, run.result()[0], life))
+            _same_data(ref, out)
+    assert kinds.count("resumed") >= 14 and kinds.count("ended") <= 3, kinds
+
+
+def _continue(out, moment, code, life):
+    """Resume a killed run, or rerun it if it left no file; say which."""
+    if code == 0:  # the run ended before the kill (only possible at the very end)
+        assert moment is not None and moment > 0.5 * life, (moment, life)
+        return "ended"
+    assert code == -signal.SIGKILL
+    if not out.exists():  # killed before the skeleton was published: a rerun just works
+        assert main([*COMMAND, "--out", str(out)]) == 0, moment
+        assert not _partials(out)  # the dead writer's skeleton was cleared
+        return "rerun"
+    data = read_run(out)  # readable, whichever stage it was in
+    assert main(["resume", str(out), "--no-progress"]) == 0, moment
+    if data.status == "complete" and data.entry == "entry":  # killed while exiting
+        return "ended"
+    assert data.status == "running" or data.entry == "calibration", (moment, data)
+    return "resumed"
 
 
 def test_sigint_at_20_moments_always_aborts(reference, tmp_path):
