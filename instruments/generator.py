@@ -11,8 +11,12 @@ from .base import Channel, Instrument, OneOf, Range, Setting
 
 __all__ = ["GeneratorChannel", "SignalGenerator"]
 
-#: Sine frequency range, Hz (1 µHz to 20 MHz).
-FREQUENCY_RANGE = (1e-6, 20e6)
+#: Frequency range, Hz (1 µHz to 30 MHz: a 33522B's sine, square and pulse; ramp and triangle
+#: stop at 200 kHz, which the instrument enforces).
+FREQUENCY_RANGE = (1e-6, 30e6)
+#: Standard waveforms (driver name -> SCPI short form).
+FUNCTIONS = {"SIN": "SIN", "SQUARE": "SQU", "TRIANGLE": "TRI", "RAMP": "RAMP", "PULSE": "PULS",
+             "NOISE": "NOIS", "PRBS": "PRBS", "ARB": "ARB", "DC": "DC"}
 #: Amplitude range, volts peak-to-peak, into the amplifier input.
 AMPLITUDE_RANGE = (1e-3, 10.0)
 #: Largest instantaneous output, V: |offset| + amplitude/2 must not exceed it.
@@ -27,12 +31,13 @@ class GeneratorChannel(Channel):
     """One output of the generator (``SOURce{n}``/``OUTPut{n}``)."""
 
     function = Setting(
-        "SOUR{ch}:FUNC?", "SOUR{ch}:FUNC {value}", kind=str, values={"SIN": "SIN"},
-        doc="Set the waveform; only a sine (``'SIN'``) is used on this rig.")
+        "SOUR{ch}:FUNC?", "SOUR{ch}:FUNC {value}", kind=str, values=FUNCTIONS,
+        doc="Set the waveform: 'SIN' (the rig's drive), 'SQUARE', 'TRIANGLE', 'RAMP', "
+            "'PULSE', 'NOISE', 'PRBS', 'ARB' or 'DC'.")
     frequency = Setting(
         "SOUR{ch}:FREQ?", "SOUR{ch}:FREQ {value}", unit="Hz", kind=float,
         validator=Range(*FREQUENCY_RANGE),
-        doc="Set the sine frequency in Hz, 1 µHz to 20 MHz.")
+        doc="Set the frequency in Hz, 1 µHz to 30 MHz.")
     amplitude = Setting(
         "SOUR{ch}:VOLT?", "SOUR{ch}:VOLT {value}", unit="Vpp", kind=float,
         validator=Range(*AMPLITUDE_RANGE), check="_check_swing",

@@ -31,15 +31,20 @@ from simulators.clock import VirtualClock
 from simulators.media import EmptyMedium
 from simulators.sensors import DEFAULT_SENSORS, digitise
 from simulators.shaker import Cup, CupRig, Shaker
+from simulators.waveforms import harmonics
 
 __all__ = ["Lab", "Generator", "GeneratorChannel", "CHANNELS", "DEFAULT_RANGE"]
 
 #: Channels of the acquisition, in their canonical order.
 CHANNELS = ("force", "accel_a", "accel_b", "accel_bar", "drive", "drive_bar")
+#: Longest free decay computed after a burst (a later record reads the bar at rest).
+_MAX_RINGDOWN_SAMPLES = 1 << 22
 #: Input range (V) of a channel not named in `ranges`.
 DEFAULT_RANGE = 10.0
-#: Waveforms the physics understands. "DC" outputs only the offset.
-FUNCTIONS = ("SIN", "DC")
+#: Waveforms of the generator. "DC" outputs only the offset; the periodic ones drive the lab
+#: as the sum of their harmonics in band (:mod:`simulators.waveforms`); noise, PRBS and
+#: arbitrary waveforms are not modelled (only their offset reaches the lab).
+FUNCTIONS = ("SIN", "SQU", "TRI", "RAMP", "PULS", "PRBS", "NOIS", "ARB", "DC")
 
 
 class GeneratorChannel:
@@ -59,9 +64,11 @@ class GeneratorChannel:
         Output relay on/off; off means 0 V.
     """
 
-    _FIELDS = ("function", "frequency_hz", "amplitude_vpp", "offset_v", "output")
+    _FIELDS = ("function", "frequency_hz", "amplitude_vpp", "offset_v", "output", "phase_deg",
+               "inverted", "shape", "burst")
     DEFAULTS = {"function": "SIN", "frequency_hz": 1000.0, "amplitude_vpp": 0.1,
-                "offset_v": 0.0, "output": False}
+                "offset_v": 0.0, "output": False, "phase_deg": 0.0, "inverted": False,
+                "shape": None, "burst": None}
 
     def __init__(self, number, on_change=None):
         object.__setattr__(self, "number", number)
@@ -80,10 +87,19 @@ class GeneratorChannel:
             value = str(value).upper()
             if value not in FUNCTIONS:
                 raise ValueError(f"`function` must be one of {FUNCTIONS}, got {value!r}.")
-        elif name == "output":
+        elif name in ("output", "inverted"):
             if not isinstance(value, bool | np.bool_ | int) or value not in (0, 1):
-                raise ValueError(f"`output` must be a bool, got {value!r}.")
+                raise ValueError(f"`{name}` must be a bool, got {value!r}.")
             value = bool(value)
+        elif name == "shape":
+            value = None if value is None else dict(value)
+        elif name == "burst":
+            if value is not None:
+                cycles, start = value
+                if not (cycles == np.inf or (isinstance(cycles, int | np.integer)
+                                             and cycles >= 1)):
+                    raise ValueError(f"`burst` cycles must be an int >= 1, got {cycles!r}.")
+                value = (cycles, None if start is None else float(start))
         else:
             value = float(value)
             if not np.isfinite(value):
@@ -97,9 +113,22 @@ class GeneratorChannel:
         if old != value and self._on_change is not None:
             self._on_change(self.number, name, old, value)
 
+    def update(self, fields):
+        """Set several fields at once (each validated and reported as by assignment)."""
+        for name, value in fields.items():
+            if getattr(self, name) != value:
+                setattr(self, name, value)
+
     def state(self):
-        """The settings as a tuple (function, frequency_hz, amplitude_vpp, offset_v, output)."""
-        return tuple(getattr(self, f) for f in self._FIELDS)
+        """The settings as a tuple (function, frequency_hz, amplitude_vpp, offset_v, output).
+
+        The extras (phase, polarity, shape, burst) follow only when not at their defaults, so
+        a sine's noise seeds stay those of a plain sine.
+        """
+        base = tuple(getattr(self, f) for f in self._FIELDS[:5])
+        extra = tuple(repr(getattr(self, f)) for f in self._FIELDS[5:]
+                      if getattr(self, f) != self.DEFAULTS[f])
+        return base + extra
 
     def as_dict(self):
         """The settings as a dict."""
@@ -251,6 +280,8 @@ class Lab:
         words = [self.seed, count]
         for st in self.generator.state():
             words += [zlib.crc32(st[0].encode()), int(st[4])] + _float_bits(st[1:4])
+            if len(st) > 5:  # phase, polarity, shape, burst away from their defaults
+                words.append(zlib.crc32("|".join(st[5:]).encode()))
         return words + settings
 
     @staticmethod
@@ -330,6 +361,43 @@ class Lab:
             self.clock.sleep(n / fs)
         return volts, overload
 
+    def signals(self, channels, sample_rate, n_samples, start=None, noise_scale=1.0):
+        """Analog sensor volts (float64, with the sensors' own noise) over a time window.
+
+        For instruments that digitise themselves (the oscilloscope twin). Samples are at
+        ``start + k/fs`` (default: now); the clock advances to the window's end if later.
+        `noise_scale` multiplies the noise (1/√N for an average of N phase-locked records).
+        """
+        channels = tuple(channels)
+        for name in channels:
+            if name not in CHANNELS:
+                raise ValueError(f"`channels`: unknown channel {name!r}; known: {CHANNELS}.")
+        fs, n = float(sample_rate), int(n_samples)
+        if not (np.isfinite(fs) and fs > 0) or n < 1:
+            raise ValueError(f"`sample_rate` and `n_samples` must be > 0, got {fs!r}, {n!r}.")
+        with self.lock:
+            if self._generator_version != self._last_version:
+                self._last_version = self._generator_version
+                self._records_since_change = 0
+            count = self._records_since_change
+            self._records_since_change += 1
+            now = self.clock.time()
+            t0 = now if start is None else float(start)
+            clean = self._clean(channels, fs, n, t0, False)
+            if self.noise and noise_scale > 0:
+                settings = [zlib.crc32(("scope:" + ",".join(channels)).encode()), n]
+                key = self._noise_key(settings + _float_bits([fs, t0 - now]), count)
+                for name in channels:
+                    sensor = self.sensors[name]
+                    rms = sensor.noise_rms * sensor.sensitivity * noise_scale
+                    if rms > 0:
+                        clean[name] = clean[name] + rms * self._noise_rng(key, name) \
+                            .standard_normal(n)
+            end = t0 + n / fs
+            if end > now:
+                self.clock.sleep(end - now)
+        return clean
+
     @staticmethod
     def _ranges(channels, ranges):
         if ranges is None:
@@ -344,68 +412,108 @@ class Lab:
             full[c] = r
         return full
 
+    def _drive(self, ch, fs, n, t0):
+        """What generator channel `ch` outputs over the record: tones, DC level, window.
+
+        Returns ``(tones, dc, window, end)``: tones are (ω, phasor) pairs, v = dc + Re Σ phasor
+        e^(−iωt) in absolute time t, only tones below half the sample rate (the anti-alias
+        filter); ``window`` is None (continuous) or a boolean mask of the samples inside the
+        burst, ``end`` the burst's end time (or None).
+        """
+        if not ch.output:
+            return [], 0.0, None, None
+        w = 2 * np.pi * ch.frequency_hz
+        k_max = int(np.ceil(fs / 2 / ch.frequency_hz)) - 1 if ch.frequency_hz > 0 else 0
+        sign = -1.0 if ch.inverted else 1.0
+        t_ref, window, end = 0.0, None, None
+        if ch.burst is not None:
+            cycles, start = ch.burst
+            if start is None:
+                return [], ch.offset_v, None, None
+            end = start + cycles / ch.frequency_hz
+            t = t0 + np.arange(n) / fs
+            window = (t >= start) & (t < end)
+            t_ref = start
+        if ch.function == "SIN" and ch.phase_deg == 0 and t_ref == 0 and sign == 1:
+            # v = offset + (Vpp/2) sin(ωt) = offset + Re[i Vpp/2 e^{-iωt}]
+            return ([(w, 0.5j * ch.amplitude_vpp)] if k_max >= 1 else []), ch.offset_v, \
+                window, end
+        ks, cs, mean = harmonics(ch.function, ch.shape, k_max)
+        half = 0.5 * ch.amplitude_vpp * sign
+        phase = 2 * np.pi * ch.phase_deg / 360
+        tones = [(k * w, half * c * np.exp(1j * (np.fmod(k * w * t_ref, 2 * np.pi) - k * phase)))
+                 for k, c in zip(ks, cs, strict=True) if abs(c) > 1e-12]
+        return tones, ch.offset_v + half * mean, window, end
+
     def _clean(self, channels, fs, n, t0, ringdown):
         """Noise-free sensor volts (float64) for each channel."""
         out = {}
         basis = {}
 
-        def carrier(ch):
-            # complex drive per unit phasor: e^{-i ω t}, t = t0 + k/fs, phase reduced in float64
-            if ch.number not in basis:
-                w = 2 * np.pi * ch.frequency_hz
+        def carrier(w):
+            # e^{-i ω t}, t = t0 + k/fs, phase reduced in float64
+            if w not in basis:
                 ph0 = np.fmod(w * t0, 2 * np.pi)
-                basis[ch.number] = _carrier(ph0, w / fs, n)
-            return basis[ch.number]
+                basis[w] = _carrier(ph0, w / fs, n)
+            return basis[w]
 
-        def drive_phasor(ch):
-            # v = offset + (Vpp/2) sin(ωt) = offset + Re[i Vpp/2 e^{-iωt}]; the digitiser's
-            # anti-alias filter removes a tone at or above the Nyquist frequency
-            if ch.function != "SIN" or ch.frequency_hz >= fs / 2:
-                return 0.0
-            return 0.5j * ch.amplitude_vpp
+        def tone_sum(tones, per_volt):
+            total = None
+            for w, d in tones:
+                term = (d * per_volt(w) * carrier(w)).real
+                total = term if total is None else total + term
+            return np.zeros(n) if total is None else total
+
+        def windowed(x, window):
+            return x if window is None else np.where(window, x, 0.0)
 
         g1, g2 = self.generator[1], self.generator[2]
         need_cup = {"force", "accel_a", "accel_b"} & set(channels)
         if need_cup:
-            if g1.output and drive_phasor(g1) != 0:
-                resp = self.cup_response(2 * np.pi * g1.frequency_hz)
-                e = carrier(g1)
-                d = drive_phasor(g1)
-                for name, x in zip(("force", "accel_a", "accel_b"), resp, strict=True):
-                    if name in need_cup:
-                        out[name] = self.sensors[name].sensitivity * (d * x * e).real
-            else:
-                for name in need_cup:
+            tones, _, window, _ = self._drive(g1, fs, n, t0)
+            for i, name in enumerate(("force", "accel_a", "accel_b")):
+                if name in need_cup:
+                    x = tone_sum(tones, lambda w, i=i: self.cup_response(w)[i])
+                    out[name] = self.sensors[name].sensitivity * windowed(x, window)
+        for name, g in (("drive", g1), ("drive_bar", g2)):
+            if name in channels:
+                if name == "drive_bar" and ringdown:
                     out[name] = np.zeros(n)
-        if "drive" in channels:
-            out["drive"] = self._monitor(g1, carrier, drive_phasor, n)
-        if "drive_bar" in channels:
-            out["drive_bar"] = (np.zeros(n) if ringdown
-                                else self._monitor(g2, carrier, drive_phasor, n))
+                    continue
+                tones, dc, window, _ = self._drive(g, fs, n, t0)
+                out[name] = (dc + windowed(tone_sum(tones, lambda w: 1.0), window)) \
+                    if g.output else np.zeros(n)
         if "accel_bar" in channels:
-            sens = self.sensors["accel_bar"].sensitivity
-            w2 = 2 * np.pi * g2.frequency_hz
-            active = drive_phasor(g2) != 0
-            if ringdown and active and (g2.output or self._bar_switched_off):
-                ph0 = np.fmod(w2 * t0, 2 * np.pi)
-                d = drive_phasor(g2) * np.exp(-1j * ph0)  # drive phasor referred to τ = 0
-                out["accel_bar"] = sens * self.bar.ringdown(w2, d, fs, n)
-            elif not ringdown and active and g2.output:
-                x = self.bar.accel_per_volt(w2)
-                out["accel_bar"] = sens * (drive_phasor(g2) * x * carrier(g2)).real
-            else:
-                out["accel_bar"] = np.zeros(n)
+            out["accel_bar"] = self.sensors["accel_bar"].sensitivity * \
+                self._bar_accel(g2, fs, n, t0, ringdown, tone_sum, windowed)
         return out
 
-    @staticmethod
-    def _monitor(ch, carrier, drive_phasor, n):
-        if not ch.output:
+    def _bar_accel(self, g2, fs, n, t0, ringdown, tone_sum, windowed):
+        """The bar's acceleration, m/s²: steady state, output-off ring-down or burst."""
+        w2 = 2 * np.pi * g2.frequency_hz
+        if ringdown:  # the output-off trigger (a sine switched off at the record's start)
+            active = g2.function == "SIN" and g2.frequency_hz < fs / 2
+            if active and (g2.output or self._bar_switched_off):
+                ph0 = np.fmod(w2 * t0, 2 * np.pi)
+                d = 0.5j * g2.amplitude_vpp * np.exp(-1j * ph0)  # drive referred to τ = 0
+                return self.bar.ringdown(w2, d, fs, n)
             return np.zeros(n)
-        v = np.full(n, ch.offset_v)
-        d = drive_phasor(ch)
-        if d != 0:
-            v = v + (d * carrier(ch)).real
-        return v
+        tones, _, window, end = self._drive(g2, fs, n, t0)
+        x = windowed(tone_sum(tones, self.bar.accel_per_volt), window)
+        if end is not None and end < t0 + n / fs:
+            # free decay from the burst's end (the burst is long enough to reach steady state;
+            # its end is taken at the nearest sample)
+            k_end = int(round((end - t0) * fs))
+            skip = max(-k_end, 0)
+            length = n - max(k_end, 0) + skip
+            if length <= _MAX_RINGDOWN_SAMPLES:
+                decay = np.zeros(length)
+                for w, d in tones:
+                    decay += self.bar.ringdown(w, d * np.exp(-1j * np.fmod(w * end, 2 * np.pi)),
+                                               fs, length)
+                x = x.copy()
+                x[max(k_end, 0):] += decay[skip:]
+        return x
 
     def __repr__(self):
         return f"<Lab seed={self.seed} medium={getattr(self.medium, 'name', None)!r}>"

@@ -37,16 +37,17 @@ class Rig:
     resource_manager : pyvisa.ResourceManager
         Opens :attr:`addresses` with plain pyvisa or the drivers.
     addresses : dict
-        ``{"generator": ..., "acquisition": ...}`` VISA resource names.
+        ``{"generator": ..., "scope": ..., "acquisition": ...}`` VISA resource names (the
+        acquisition is the invented DAQ, kept until the procedures move to the scope).
     faults : Faults
         Fault injection (``rig.faults.inject("timeout", after_commands=3)``).
     """
 
-    def __init__(self, lab, *, read_mode: str = "whole", timeouts: str = "virtual"):
+    def __init__(self, lab, *, timeouts: str = "virtual", wiring=None):
         self.lab = lab
         self.faults = Faults()
-        self.library = RigVisaLibrary.create(lab, faults=self.faults, read_mode=read_mode,
-                                             timeouts=timeouts)
+        self.library = RigVisaLibrary.create(lab, faults=self.faults, timeouts=timeouts,
+                                             wiring=wiring)
         self.resource_manager = pyvisa.ResourceManager(self.library)
         self.addresses = self.library.addresses()
         self._closed = False
@@ -57,7 +58,8 @@ class Rig:
         return self.lab.clock
 
     def instrument(self, role: str):
-        """The simulated instrument (:class:`~simulators.visa_library.SimInstrument`)."""
+        """The simulated instrument (:class:`~simulators.visa_library.SimInstrument`; its
+        ``.twin`` holds the state)."""
         return self.library.instrument(role)
 
     def transcript(self, role: str) -> list:
@@ -102,8 +104,8 @@ def _make_lab(scene: str, seed: int, **params):
     return make_lab(scene, seed=seed, **params)
 
 
-def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str = "whole",
-             timeouts: str = "virtual", **params) -> Rig:
+def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, timeouts: str = "virtual",
+             wiring=None, **params) -> Rig:
     """Open the virtual rig.
 
     Parameters
@@ -115,10 +117,12 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str
     lab : object, optional
         Use this lab instead of building one from `scene` (then `scene`, `seed` and
         `params` are ignored).
-    read_mode : {"whole", "stock"}
-        Whole-buffer reads (fast) or pyvisa-sim's byte-per-loop read.
     timeouts : {"virtual", "wall"}
         A read with no reply advances the virtual clock (default) or really waits.
+    wiring : dict, optional
+        Scope input -> (lab channel, conditioner gain), as cabled; default
+        :data:`simulators.infiniivision.DEFAULT_WIRING` (force, accel_a, accel_b, accel_bar,
+        gain 1).
     **params
         ``noise``, ``cup``, ``shaker``, ``bar``, ``sensors``, ``clock`` go to
         :class:`simulators.lab.Lab`; the rest to the scene's medium (see
@@ -131,4 +135,4 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str
     """
     if lab is None:
         lab = _make_lab(scene, seed, **params)
-    return Rig(lab, read_mode=read_mode, timeouts=timeouts)
+    return Rig(lab, timeouts=timeouts, wiring=wiring)

@@ -10,7 +10,8 @@ from instruments import InstrumentError, SignalGenerator
 
 
 def _sci(x):
-    return f"{x:+.16E}"
+    """The 33500B's real reply: 16 significant digits."""
+    return f"{x:+.15E}"
 
 
 @pytest.mark.parametrize(
@@ -19,7 +20,8 @@ def _sci(x):
         ("function", "SIN", "SOUR{n}:FUNC SIN", "SIN"),
         ("frequency", 1234.5, "SOUR{n}:FREQ 1234.5", _sci(1234.5)),
         ("frequency", 1e-6, "SOUR{n}:FREQ 1e-06", _sci(1e-6)),      # range ends
-        ("frequency", 20e6, "SOUR{n}:FREQ 20000000.0", _sci(20e6)),
+        ("frequency", 30e6, "SOUR{n}:FREQ 30000000.0", _sci(30e6)),   # a 33522B's sine
+        ("function", "SQUARE", "SOUR{n}:FUNC SQU", "SQU"),
         ("amplitude", 0.25, "SOUR{n}:VOLT 0.25", _sci(0.25)),
         ("amplitude", 1e-3, "SOUR{n}:VOLT 0.001", _sci(1e-3)),
         ("amplitude", 10.0, "SOUR{n}:VOLT 10.0", _sci(10.0)),
@@ -28,7 +30,7 @@ def _sci(x):
         ("output", False, "OUTP{n} 0", "0"),
         ("burst_enabled", True, "SOUR{n}:BURS:STAT 1", "1"),
         ("burst_mode", "GATED", "SOUR{n}:BURS:MODE GAT", "GAT"),
-        ("burst_cycles", 50, "SOUR{n}:BURS:NCYC 50", "50"),
+        ("burst_cycles", 50, "SOUR{n}:BURS:NCYC 50", _sci(50)),
         ("trigger_source", "BUS", "TRIG{n}:SOUR BUS", "BUS"),
     ],
 )
@@ -57,8 +59,8 @@ def test_identity_and_common_commands(gen, gen_log):
 @pytest.mark.parametrize(
     ("name", "value", "match"),
     [
-        ("frequency", 0.0, r"`frequency` = 0 Hz is out of range.*\[1e-06, 2e\+07\] Hz"),
-        ("frequency", 2.1e7, r"`frequency` = 2\.1e\+07 Hz is out of range"),
+        ("frequency", 0.0, r"`frequency` = 0 Hz is out of range.*\[1e-06, 3e\+07\] Hz"),
+        ("frequency", 3.1e7, r"`frequency` = 3\.1e\+07 Hz is out of range"),
         ("frequency", float("nan"), "`frequency` must be finite"),
         ("frequency", "1 kHz", "`frequency` must be a number"),
         ("amplitude", 5e-4, r"`amplitude` = 0\.0005 Vpp is out of range.*\[0\.001, 10\] Vpp"),
@@ -146,7 +148,7 @@ def test_reset_restores_defaults(gen):
 
 
 def test_check_errors_reports_instrument_messages(gen):
-    gen.write("SOUR1:FREQ 3e7")       # raw: the driver's validator is bypassed
+    gen.write("SOUR1:FREQ 3.1e7")     # raw: the driver's validator is bypassed
     gen.write("SOUR1:BOGUS 1")
     with pytest.raises(InstrumentError) as info:
         gen.check_errors()

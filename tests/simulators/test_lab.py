@@ -212,7 +212,7 @@ def test_bad_input_raises(empty_lab):
     with pytest.raises(ValueError, match="frequency_hz"):
         empty_lab.generator[1].frequency_hz = -5
     with pytest.raises(ValueError, match="function"):
-        empty_lab.generator[1].function = "SQU"
+        empty_lab.generator[1].function = "TRIANGLE"
     with pytest.raises(ValueError, match="number"):
         empty_lab.generator[3]
     with pytest.raises(ValueError, match="medium"):

@@ -55,28 +55,35 @@ def test_scpi_forms_accepted(rig, command, query, expected):
 
 def test_several_commands_in_one_message(rig):
     gen = _open(rig, "generator")
-    assert gen.query("SOUR1:FREQ 50;SOUR1:FREQ?;OUTP1?") == "+5.0000000000000000E+01;0"
+    assert gen.query("SOUR1:FREQ 50;:SOUR1:FREQ?;:OUTP1?") == "+5.000000000000000E+01;0"
 
 
 @pytest.mark.parametrize(
-    ("command", "error"),
+    ("command", "error", "changed"),
     [
-        ("SOUR1:FREQ 3e7", '-222,"Data out of range"'),
-        ("SOUR1:FREQ 0", '-222,"Data out of range"'),
-        ("SOUR2:VOLT 20", '-222,"Data out of range"'),
-        ("SOUR1:FUNC SQU", '-224,"Illegal parameter value"'),
-        ("OUTP1 MAYBE", '-224,"Illegal parameter value"'),
-        ("SOUR1:VOLT:OFFS 4.99", '-221,"Settings conflict'),      # 4.99 + 0.05 > 5 V
-        ("SOUR1:BOGUS 1", '-113,"Undefined header"'),
+        # out of range: set to the nearest limit, -222 (33500B programming reference)
+        ("SOUR1:FREQ 3.1e7", '-222,"Data out of range"', {"frequency_hz": 30e6}),
+        ("SOUR1:FREQ 0", '-222,"Data out of range"', {"frequency_hz": 1e-6}),
+        ("SOUR1:VOLT 20", '-222,"Data out of range"', {"amplitude_vpp": 10.0, "offset_v": 0.0}),
+        ("SOUR1:VOLT nan", '-222,"Data out of range"', {}),
+        ("SOUR1:FUNC WOBBLE", '-224,"Illegal parameter value"', {}),
+        ("OUTP1 MAYBE", '-224,"Illegal parameter value"', {}),
+        # past the ±5 V swing: the offset gives way, -221
+        ("SOUR1:VOLT:OFFS 4.99", '-221,"Settings conflict', {"offset_v": 4.95}),
+        ("SOUR1:BOGUS 1", '-113,"Undefined header"', {}),
+        ("SOUR3:FREQ 1", '-114,"Header suffix out of range"', {}),
     ],
 )
-def test_raw_bad_setting_queues_scpi_error(rig, command, error):
+def test_raw_bad_setting_queues_scpi_error(rig, command, error, changed):
     gen = _open(rig, "generator")
     before = rig.lab.generator[1].as_dict()
     gen.write(command)
     assert gen.query("SYST:ERR?").startswith(error)
     assert gen.query("SYST:ERR?") == '+0,"No error"'
-    assert rig.lab.generator[1].as_dict() == before          # nothing changed
+    after = rig.lab.generator[1].as_dict()
+    assert {k: v for k, v in after.items()
+            if (before[k] != v or k in changed) and k != "shape"} == \
+        pytest.approx(changed)
 
 
 def test_unknown_query_fails_within_timeout(rig):
@@ -107,14 +114,16 @@ def test_unread_reply_is_discarded_with_query_interrupted(rig):
 
 def test_rst_restores_defaults_and_lab(rig):
     gen = _open(rig, "generator")
-    gen.write("SOUR1:FREQ 77;SOUR1:VOLT 2;OUTP1 ON")
+    gen.write("SOUR1:FREQ 77;:SOUR1:VOLT 2;:OUTP1 ON")
     assert rig.lab.generator[1].output is True
     gen.write("*RST")
     assert float(gen.query("SOUR1:FREQ?")) == 1000.0
     assert float(gen.query("SOUR1:VOLT?")) == 0.1
-    assert rig.lab.generator[1].as_dict() == {"function": "SIN", "frequency_hz": 1000.0,
-                                              "amplitude_vpp": 0.1, "offset_v": 0.0,
-                                              "output": False}
+    state = rig.lab.generator[1].as_dict()
+    assert {k: state[k] for k in ("function", "frequency_hz", "amplitude_vpp", "offset_v",
+                                  "output", "burst")} == {
+        "function": "SIN", "frequency_hz": 1000.0, "amplitude_vpp": 0.1, "offset_v": 0.0,
+        "output": False, "burst": None}
 
 
 def test_cls_clears_error_queue(rig):
@@ -133,7 +142,7 @@ def _record(daq, n=256):
 @pytest.mark.parametrize(("order", "big"), [("NORM", True), ("SWAP", False)])
 def test_waveform_block_byte_order(rig, order, big):
     gen = _open(rig, "generator")
-    gen.write("SOUR1:FREQ 400;SOUR1:VOLT 1;OUTP1 ON")
+    gen.write("SOUR1:FREQ 400;:SOUR1:VOLT 1;:OUTP1 ON")
     daq = _open(rig, "acquisition")
     daq.write(f"FORM:BORD {order}")
     _record(daq, 256)
@@ -169,7 +178,7 @@ def test_fetch_without_record_and_bad_channel(rig):
 
 def test_acquisition_settings_reach_the_lab(rig):
     daq = _open(rig, "acquisition")
-    daq.write("ACQ:SRAT 10240;ACQ:POIN 512;INP2:RANG 0.3")
+    daq.write("ACQ:SRAT 10240;:ACQ:POIN 512;:INP2:RANG 0.3")
     t0 = rig.clock.time()
     _record(daq, 512)
     assert rig.clock.time() - t0 == pytest.approx(512 / 10240)   # the record took its time
@@ -178,7 +187,7 @@ def test_acquisition_settings_reach_the_lab(rig):
 
 def test_overload_flagged(rig):
     gen = _open(rig, "generator")
-    gen.write("SOUR1:FREQ 100;SOUR1:VOLT 1;OUTP1 ON")    # drive monitor 0.5 V peak
+    gen.write("SOUR1:FREQ 100;:SOUR1:VOLT 1;:OUTP1 ON")    # drive monitor 0.5 V peak
     daq = _open(rig, "acquisition")
     daq.write("INP5:RANG 0.3")
     _record(daq)
@@ -188,8 +197,8 @@ def test_overload_flagged(rig):
 def test_output_off_trigger_waits_for_generator(rig):
     gen = _open(rig, "generator")
     daq = _open(rig, "acquisition", timeout=100)
-    gen.write("SOUR2:FREQ 3014;SOUR2:VOLT 1;OUTP2 ON")
-    daq.write("TRIG:SOUR OOFF;ACQ:POIN 512;INIT")
+    gen.write("SOUR2:FREQ 3014;:SOUR2:VOLT 1;:OUTP2 ON")
+    daq.write("TRIG:SOUR OOFF;:ACQ:POIN 512;:INIT")
     with pytest.raises(VisaIOError):
         daq.query("*OPC?")                   # armed, not yet triggered
     gen.write("OUTP2 OFF")
@@ -201,7 +210,7 @@ def test_output_off_trigger_waits_for_generator(rig):
 def test_lock_per_resource_threads(rig):
     """Threads with their own sessions on one instrument get their own replies."""
     gen = _open(rig, "generator")
-    gen.write("SOUR1:FREQ 111;SOUR2:FREQ 222")
+    gen.write("SOUR1:FREQ 111;:SOUR2:FREQ 222")
     bad = []
 
     def worker(ch, expected):
@@ -227,38 +236,25 @@ def test_rigs_are_independent():
         assert a.resource_manager is not b.resource_manager
 
 
-def test_stock_read_gives_the_same_bytes():
-    with open_rig("empty", seed=3) as fast, open_rig("empty", seed=3, read_mode="stock") as slow:
-        blocks = []
-        for rig in (fast, slow):
-            g = _open(rig, "generator")
-            g.write("SOUR1:FREQ 300;SOUR1:VOLT 1;OUTP1 ON")
-            d = _open(rig, "acquisition", timeout=2000)
-            _record(d, 64)
-            d.write("FETC:WAV? CH1,CH2,CH5")
-            blocks.append(d.read_raw())
-        assert blocks[0] == blocks[1]
-
-
 def test_registered_handlers_str_and_bytes(rig):
     sim = rig.instrument("acquisition")
     sim.register(r"LAB:TEMP\?", lambda s, m: "21.5")
     sim.register(rb"raw\x01", lambda s, m: b"\x00\x0a\xff")
     sim.register(r"SYST:ERR\?", lambda s, m: FALLTHROUGH)
     daq = _open(rig, "acquisition")
-    assert daq.query("lab:temp?") == "21.5"            # normalised before matching
+    assert daq.query("lab:temp?") == "21.5"            # matched case-insensitively
     daq.write_raw(b"raw\x01\n")
     assert daq.read_bytes(4) == b"\x00\x0a\xff\n"       # whole reply, termination after
-    assert daq.query("SYST:ERR?") == '+0,"No error"'    # FALLTHROUGH: the YAML answers
+    assert daq.query("SYST:ERR?") == '+0,"No error"'    # FALLTHROUGH: the table answers
     with pytest.raises(ValueError, match="`pattern`"):
         sim.register(3, lambda s, m: None)
 
 
 def test_generator_trigger_locks_the_phase(rig):
     gen = _open(rig, "generator")
-    gen.write("SOUR1:FREQ 437;SOUR1:VOLT 1;OUTP1 ON")
+    gen.write("SOUR1:FREQ 437;:SOUR1:VOLT 1;:OUTP1 ON")
     daq = _open(rig, "acquisition")
-    daq.write("FORM:BORD SWAP;ACQ:POIN 500")
+    daq.write("FORM:BORD SWAP;:ACQ:POIN 500")
     t = np.arange(500) / 51200.0
 
     def phase(trigger):
