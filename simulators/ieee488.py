@@ -263,6 +263,10 @@ class Twin:
         self.state: dict = {}
         self.reply_pending = False  # set by the glue when a reply awaits reading (MAV)
         self._table = self._build_table()
+        self._index: dict = {}
+        for row in self._table:   # rows by the words a command's first node can be
+            for word in row.header.first_words:
+                self._index.setdefault(word, []).append(row)
         self.reset()
 
     # ---- table -----------------------------------------------------------------------
@@ -444,12 +448,12 @@ class Twin:
 
     def run(self, cmd):
         """Execute one parsed command; returns its reply or None; raises ScpiError."""
-        for row in self._table:
+        for row in self._index.get(cmd.nodes[0][0], ()):
             header = row.header
             if header.common != cmd.common:
                 continue
             if header.common:
-                if header.nodes[0].long != cmd.nodes[0] or header.query != cmd.query:
+                if header.query != cmd.query:
                     continue
                 numbers = ()
             else:

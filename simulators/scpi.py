@@ -57,17 +57,19 @@ class _Node:
     optional: bool
     numbered: bool
 
-    def match(self, text: str):
-        """The suffix number (or 0 for none) if `text` names this node, else None."""
-        m = _NODE_TEXT.match(text)
-        if m is None:
-            return None
-        word, digits = m.group(1).upper(), m.group(2)
-        if word not in (self.short, self.long):
+    def match(self, word: str, digits: str):
+        """The suffix number (or 0 for none) if (`word`, `digits`) name this node, else None."""
+        if word != self.short and word != self.long:
             return None
         if digits and not self.numbered:
             return None
         return int(digits) if digits else 0
+
+
+def split_node(text: str):
+    """``"sour2"`` -> ``("SOUR", "2")``; None if `text` is not a header node."""
+    m = _NODE_TEXT.match(text)
+    return None if m is None else (m.group(1).upper(), m.group(2))
 
 
 class Header:
@@ -90,16 +92,27 @@ class Header:
             nodes.append(_Node(short, (short + rest).upper(), optional, bool(hashmark)))
         self.nodes = tuple(nodes)
 
-    def match(self, texts: list[str]):
-        """Suffix numbers of the numbered nodes (in order) if `texts` match, else None."""
-        return self._match(0, texts, 0, ())
+    @property
+    def first_words(self) -> set:
+        """Words the first node of a matching command can be (optional nodes skipped)."""
+        words = set()
+        for node in self.nodes:
+            words |= {node.short, node.long}
+            if not node.optional:
+                break
+        return words
+
+    def match(self, nodes: list):
+        """Suffix numbers of the numbered nodes (in order) if `nodes` ((word, digits) pairs,
+        from :func:`split_node`) match, else None."""
+        return self._match(0, nodes, 0, ())
 
     def _match(self, i, texts, j, numbers):
         if i == len(self.nodes):
             return numbers if j == len(texts) else None
         node = self.nodes[i]
         if j < len(texts):
-            n = node.match(texts[j])
+            n = node.match(*texts[j])
             if n is not None:
                 got = self._match(i + 1, texts, j + 1,
                                   numbers + ((n,) if node.numbered else ()))
@@ -117,7 +130,7 @@ class Header:
 class Command:
     """One parsed command of a program message."""
 
-    nodes: list          # header nodes, absolute (the path already applied), no '?'
+    nodes: list          # header nodes, absolute (the path applied): (WORD, digits) pairs
     query: bool
     common: bool
     parameters: str      # raw parameter text (split with split_parameters)
@@ -181,11 +194,12 @@ def parse_message(message: str) -> list:
             if not word.isalpha():
                 out.append(_error_at(-113, "Undefined header", text))
                 continue
-            out.append(Command([head.upper()], query, True, params.strip(), text))
+            out.append(Command([(head.upper(), "")], query, True, params.strip(), text))
             continue
         absolute = head.startswith(":")
-        nodes = head.lstrip(":").split(":") if head.lstrip(":") else []
-        if not nodes or any(not _NODE_TEXT.match(nd) for nd in nodes):
+        nodes = [split_node(nd) for nd in head.lstrip(":").split(":")] if head.lstrip(":") \
+            else []
+        if not nodes or any(nd is None for nd in nodes):
             out.append(_error_at(-113 if nodes else -102, "Undefined header" if nodes
                                  else "Syntax error", text))
             path = []
@@ -285,10 +299,10 @@ def parse_bool(text: str) -> bool:
 
 def format_real(value: float) -> str:
     """The 33500B's real reply: ``+1.000000000000000E+03`` (16 significant digits)."""
-    if math.isnan(value):
-        value = NAN_VALUE
-    elif math.isinf(value):
-        value = math.copysign(INF_VALUE, value)
+    if math.isnan(value) or value == NAN_VALUE:
+        return "+9.910000000000000E+37"
+    if math.isinf(value) or abs(value) == INF_VALUE:
+        return "+9.900000000000000E+37" if value > 0 else "-9.900000000000000E+37"
     return f"{value:+.15E}"
 
 

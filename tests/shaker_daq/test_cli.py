@@ -17,7 +17,7 @@ def test_no_command_prints_help(capsys):
     (["sweep", "--start", "-5", "--stop", "100"], "positive frequency"),
     (["sweep", "--start", "nan", "--stop", "100"], "NaN"),
     (["sweep", "--points", "0", "--cup-mass", "0.15"], "`points` must be at least 2"),
-    (["bar-scan", "--plan", "lin", "--start", "100", "--stop", "3e7"],
+    (["bar-scan", "--plan", "lin", "--start", "100", "--stop", "4e7"],
      "outside the generator's range"),
     (["sweep", "--amplitude", "9", "--max-drive", "5", "--cup-mass", "0.1"], "max_drive_vpp"),
     (["sweep", "--generator", "TCPIP0::x::INSTR"], "give both --generator and --acquisition"),
