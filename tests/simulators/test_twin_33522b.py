@@ -245,7 +245,7 @@ def test_our_driver_speaks_the_twins_table():
             SignalGenerator(rig.resource_manager, rig.addresses["generator"]) as gen:
         twin = rig.instrument("generator").twin
         for ch in gen.channels:
-            for name, setting in ch.settings().items():
+            for name in ch.settings():
                 value = getattr(ch, name)            # every query is in the table …
                 setattr(ch, name, value)             # … and every command
                 gen.check_errors()
