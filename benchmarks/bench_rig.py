@@ -2,11 +2,11 @@
 
 Run: ``python benchmarks/bench_rig.py`` (about half a minute).
 
-Table 1 — 4-channel float32 records fetched per second through pyvisa + pyvisa-sim, with the
-serving layer's whole-buffer read against pyvisa-sim's stock byte-per-loop read; "error" is the
-largest difference between the samples the two deliver (the stock read is the reference).
-"fetch" repeats ``FETC:WAV?`` on one record; "acquire" is a full record (INIT, *OPC?, fetch,
-STAT:OVLD?) including the lab's physics.
+Table 1 — 4-channel float32 records of the invented DAQ fetched per second through pyvisa and
+the twins' glue. "fetch" repeats ``FETC:WAV?`` on one record; "acquire" is a full record (INIT,
+*OPC?, fetch, STAT:OVLD?) including the lab's physics; "error" is the largest difference
+between a fetch and the record's first fetch (the glue must deliver the same bytes). The
+oscilloscope's rates, beside plain pyvisa-sim, are in ``benchmarks/bench_scope.py``.
 
 Table 2 — a bare frequency-step loop on the empty cup (set FREQ, acquire force and both
 accelerometers, demodulate, F/mean(a)): points per second and the error of F/a against M_c
@@ -35,47 +35,41 @@ def _demod(t, x, f):
         return c[0] + 1j * c[1]
 
 
-def _bench(read_mode, n_samples, what, budget_s, max_reps):
-    with open_rig("empty", seed=0, read_mode=read_mode) as rig:
+def _bench(n_samples, what, budget_s, max_reps):
+    with open_rig("empty", seed=0) as rig:
         gen = SignalGenerator(rig.resource_manager, rig.addresses["generator"])
         daq = Acquisition(rig.resource_manager, rig.addresses["acquisition"], timeout_ms=60000)
         gen.channel(1).configure(frequency=1000.0, amplitude=1.0, output=True)
         daq.record_length = n_samples
         daq.acquire(CHANNELS)
         first = daq.fetch_volts(CHANNELS)
+        err = 0.0
         reps, t0, c0 = 0, time.perf_counter(), time.process_time()
         while reps < max_reps and (time.perf_counter() - t0 < budget_s or reps < 2):
             if what == "fetch":
-                daq.fetch_volts(CHANNELS)
+                again = daq.fetch_volts(CHANNELS)
+                err = max(err, max(float(np.max(np.abs(again[c] - first[c])))
+                                   for c in CHANNELS))
             else:
                 daq.acquire(CHANNELS)
             reps += 1
         dt, cpu = time.perf_counter() - t0, time.process_time() - c0
         gen.close()
         daq.close()
-    return reps / dt, reps / cpu, first
+    return reps / dt, reps / cpu, err
 
 
 def table_fetch():
-    print("Table 1: 4-channel float32 records through pyvisa-sim")
+    print("Table 1: 4-channel float32 records of the invented DAQ through the glue")
     print("(records/s of wall time, and per CPU second: the machine may be shared)")
-    print(f"{'samples':>8} {'what':>8} {'read':>7} {'records/s':>10} {'per CPU-s':>10} "
-          f"{'MB/s':>8} {'error':>8}")
+    print(f"{'samples':>8} {'what':>8} {'records/s':>10} {'per CPU-s':>10} {'MB/s':>8} "
+          f"{'error':>8}")
     for n in (1024, 8192, 65536):
-        ref = None
-        for mode in ("stock", "whole"):
-            for what in ("fetch", "acquire"):
-                if mode == "stock" and (what == "acquire" or n > 8192):
-                    continue
-                rate, cpu_rate, data = _bench(mode, n, what, budget_s=2.0 if mode == "whole" else 4.0,
-                                    max_reps=20000 if mode == "whole" else 8)
-                if mode == "stock":
-                    ref = data
-                err = (f"{max(float(np.max(np.abs(data[c] - ref[c]))) for c in CHANNELS):8.1e}"
-                       if ref is not None else f"{'-':>8}")
-                mb = rate * 4 * n * len(CHANNELS) / 1e6
-                print(f"{n:8d} {what:>8} {mode:>7} {rate:10.1f} {cpu_rate:10.1f} {mb:8.1f} "
-                      f"{err}")
+        for what in ("fetch", "acquire"):
+            rate, cpu_rate, err = _bench(n, what, budget_s=2.0, max_reps=20000)
+            mb = rate * 4 * n * len(CHANNELS) / 1e6
+            print(f"{n:8d} {what:>8} {rate:10.1f} {cpu_rate:10.1f} {mb:8.1f} "
+                  f"{err if what == 'fetch' else float('nan'):8.1e}")
 
 
 def table_step_loop():

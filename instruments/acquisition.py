@@ -13,12 +13,13 @@ a ring-down).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from pyvisa.constants import StatusCode
 
 from .base import Channel, Instrument, InstrumentError, InstrumentIOError, OneOf, Range, Setting
+from .recorder import Record
 
 __all__ = ["Acquisition", "AcquisitionChannel", "Record", "SensorConfig", "DEFAULT_SENSORS"]
 
@@ -49,38 +50,6 @@ DEFAULT_SENSORS = {
     "drive": SensorConfig(5, 1.0, "V", iepe=False),    # monitor of generator channel 1
     "drive_bar": SensorConfig(6, 1.0, "V", iepe=False),  # monitor of generator channel 2
 }
-
-
-@dataclass(frozen=True, eq=False)
-class Record:
-    """One triggered record.
-
-    Attributes
-    ----------
-    t : ndarray
-        Time of each sample from the trigger, s.
-    data : dict of str -> ndarray
-        Samples per channel, in engineering units (volts ÷ sensitivity).
-    units : dict of str -> str
-        Unit of each channel.
-    overload : dict of str -> bool
-        True where the input range was exceeded during the record.
-    """
-
-    t: np.ndarray
-    data: dict = field(default_factory=dict)
-    units: dict = field(default_factory=dict)
-    overload: dict = field(default_factory=dict)
-
-    @property
-    def sample_rate(self) -> float:
-        """Sample rate, Hz."""
-        return 1.0 / (self.t[1] - self.t[0]) if len(self.t) > 1 else math.nan
-
-    @property
-    def any_overload(self) -> bool:
-        """True if any channel overloaded."""
-        return any(self.overload.values())
 
 
 class AcquisitionChannel(Channel):

@@ -441,12 +441,15 @@ class Instrument(_SettingsOwner):
         """Send `command` and read one IEEE 488.2 definite-length block as an array.
 
         The reply is ``#<n><length><data>`` followed by the termination; float32 by default.
+        The message is read to its END with the termination character off (a data byte equal
+        to it would end each read early), the terminator with it.
         """
         with self._lock, self._io(command):
-            return self._resource.query_binary_values(
-                command, datatype=datatype, is_big_endian=is_big_endian,
-                container=np.ndarray, header_fmt="ieee", expect_termination=True,
-                chunk_size=1 << 22)
+            with self._resource.read_termination_context(None):
+                return self._resource.query_binary_values(
+                    command, datatype=datatype, is_big_endian=is_big_endian,
+                    container=np.ndarray, header_fmt="ieee", expect_termination=False,
+                    chunk_size=1 << 22)
 
     # ---- IEEE 488.2 common commands -------------------------------------------------
     @property

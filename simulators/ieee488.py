@@ -264,6 +264,7 @@ class Twin:
         self.reply_pending = False  # set by the glue when a reply awaits reading (MAV)
         self._table = self._build_table()
         self._index: dict = {}
+        self._resolved: dict = {}   # (node words, query, common) -> row
         for row in self._table:   # rows by the words a command's first node can be
             for word in row.header.first_words:
                 self._index.setdefault(word, []).append(row)
@@ -448,6 +449,13 @@ class Twin:
 
     def run(self, cmd):
         """Execute one parsed command; returns its reply or None; raises ScpiError."""
+        key = (tuple(word for word, _ in cmd.nodes), cmd.query, cmd.common)
+        row = self._resolved.get(key)
+        if row is not None:  # a header seen before: its row, the suffixes read again
+            numbers = row.header.match(cmd.nodes) if not cmd.common else ()
+            if numbers is not None:
+                ch = self._channel(numbers, row.header)
+                return row.run(self, ch, cmd.query, split_parameters(cmd.parameters))
         for row in self._index.get(cmd.nodes[0][0], ()):
             header = row.header
             if header.common != cmd.common:
@@ -464,11 +472,13 @@ class Twin:
                     continue
             ch = self._channel(numbers, header)
             params = split_parameters(cmd.parameters)
+            if len(self._resolved) < 4096:
+                self._resolved[key] = row
             return row.run(self, ch, cmd.query, params)
         raise ScpiError(-113, "Undefined header")
 
     def _channel(self, numbers, header):
-        if not any(n.numbered for n in header.nodes):
+        if not header.numbered:
             return 0
         ch = numbers[0] or 1
         if ch not in self.CHANNELS:

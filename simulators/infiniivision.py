@@ -7,7 +7,8 @@ commands; ``CHANnel<n>``, ``TIMebase``, ``TRIGger[:EDGE]``, ``ACQuire``, ``WAVef
 What the scope does to a signal:
 
 - vertical: 8 divisions of ``SCALe`` V/div around ``OFFSet``; the 8-bit converter clips at the
-  screen's edges (clipped samples read the extreme codes: the overload signal) and quantises
+  screen's edges (clipped samples read the extreme codes, 0 and 255 / 65535: the overload
+  signal) and quantises
   to 2⁸ levels (``NORMal``), 8 + ½·log₂(decimation) bits up to 12 with ``HRESolution``
   (boxcar of the decimated samples), 8 + ½·log₂(count) up to 16 with ``AVERage``;
 - the front end adds 0.1 % of the full range rms noise; AC coupling removes the record's mean;
@@ -273,6 +274,8 @@ class InfiniiVision(Twin):
         super().reset()
 
     def format_number(self, value):
+        if isinstance(value, int):
+            return f"{value:+d}"
         return f"{float(value):+.9E}"
 
     # ---- horizontal ----------------------------------------------------------------------
@@ -408,6 +411,7 @@ class InfiniiVision(Twin):
             levels = 2 ** bits
             q = np.clip(np.floor(u * levels), 0, levels - 1)
             codes = (q * (65536 / levels)).astype(np.int64)   # 16-bit codes, MSB aligned
+            codes[q == levels - 1] = 65535                    # clipped high: the top code
             volts = (codes - 32768) * (full / 65536) + ch["offset"]
             self.records[n] = {"codes": codes, "volts": volts, "points": points,
                                "xinc": xinc, "xorig": xorig, "count": count,

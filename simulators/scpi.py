@@ -91,6 +91,7 @@ class Header:
             short, rest, hashmark, _ = m.groups()
             nodes.append(_Node(short, (short + rest).upper(), optional, bool(hashmark)))
         self.nodes = tuple(nodes)
+        self.numbered = any(n.numbered for n in nodes)
 
     @property
     def first_words(self) -> set:
@@ -139,6 +140,8 @@ class Command:
 
 def _split_commands(message: str) -> list[str]:
     """Split on ';' outside quotes and blocks."""
+    if not any(c in message for c in "\"'#"):
+        return message.split(";")
     out, start, i, n = [], 0, 0, len(message)
     quote = None
     while i < n:
@@ -214,6 +217,8 @@ def split_parameters(text: str) -> list[str]:
     """Comma-separated parameters, quotes and blocks kept whole, whitespace stripped."""
     if not text.strip():
         return []
+    if not any(c in text for c in "\"'#,"):
+        return [text.strip()]
     out, start, i, n, quote = [], 0, 0, len(text), None
     while i < n:
         c = text[i]

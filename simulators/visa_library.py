@@ -36,7 +36,6 @@ from .faults import Faults
 from .ieee488 import FALLTHROUGH, Twin
 from .infiniivision import InfiniiVision
 from .keysight_33522b import Keysight33522B
-from .scpi import parse_message
 from .stock_yaml import write_stock_yaml  # noqa: F401 - the fixture of tests/shaker_daq
 
 __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "ADDRESSES"]
@@ -150,12 +149,8 @@ class SimInstrument:
             self.twin.error(-410, "Query INTERRUPTED")
         faults = self.library.faults
         drop = False
-        try:
-            texts = [c.text for c in parse_message(message.decode("ascii", "replace"))
-                     if not isinstance(c, Exception)]
-        except Exception:  # noqa: BLE001 - fault accounting never stops a message
-            texts = []
-        for text in texts or [""]:
+        texts = [t.strip() for t in message.decode("ascii", "replace").split(";")]
+        for text in [t for t in texts if t] or [""]:
             actions = faults.on_command(self.role, text)
             if actions.disconnect:
                 raise errors.VisaIOError(constants.StatusCode.error_connection_lost)

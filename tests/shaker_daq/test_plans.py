@@ -193,12 +193,12 @@ def test_adaptive_replay_is_deterministic():
 
 
 def test_default_range_is_the_drivers():
-    # one declaration: the plan's default check is the generator driver's 1 µHz–20 MHz
+    # one declaration: the plan's default check is the generator driver's 1 µHz–30 MHz
     from instruments.generator import FREQUENCY_RANGE
 
-    assert FREQUENCY_RANGE == (1e-6, 20e6)  # Keysight 33500B sine range
+    assert FREQUENCY_RANGE == (1e-6, 30e6)  # Keysight 33522B sine range
     with pytest.raises(ValueError, match="outside the generator's range"):
-        LinearPlan(100.0, 25e6, 10).check_range()
+        LinearPlan(100.0, 35e6, 10).check_range()
 
 
 def test_absurd_point_counts_are_refused():
