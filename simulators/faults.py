@@ -36,7 +36,7 @@ class Fault:
     kind : str
         One of :data:`FAULT_KINDS`.
     instrument : str or None
-        Target ("generator", "acquisition"), or None for any instrument.
+        Target ("generator", "scope", "acquisition"), or None for any instrument.
     after_commands : int
         Commands let through before the fault acts.
     count : int or None
@@ -97,7 +97,7 @@ class Faults:
             :meth:`reconnect`; ``"error"``: `message` is put in the error queue;
             ``"overload"``: the next `count` records flag (and clip) `channel`.
         instrument : str, optional
-            "generator" or "acquisition"; default any instrument.
+            "generator", "scope" or "acquisition"; default any instrument.
         after_commands : int
             Commands let through first (0: the very next command).
         count : int or None

@@ -150,3 +150,9 @@ def test_the_packaged_station_file_is_the_virtual_rigs_wiring():
         wiring = rig.instrument("scope").twin.wiring
     for name, sensor in station.sensors.items():
         assert wiring[sensor.input] == (name, sensor.gain)
+
+
+def test_injected_overload_reaches_the_scope_record(rig, scope):
+    rig.faults.inject("overload", instrument="scope", channel="force")
+    rec = scope.acquire(["force", "accel_a"])
+    assert rec.overload == {"force": True, "accel_a": False}
