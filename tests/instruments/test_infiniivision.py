@@ -154,5 +154,6 @@ def test_the_packaged_station_file_is_the_virtual_rigs_wiring():
 
 def test_injected_overload_reaches_the_scope_record(rig, scope):
     rig.faults.inject("overload", instrument="scope", channel="force")
+    scope.trigger_source = "IMMEDIATE"                  # no drive, no SYNC: auto sweep
     rec = scope.acquire(["force", "accel_a"])
     assert rec.overload == {"force": True, "accel_a": False}
