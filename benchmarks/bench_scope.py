@@ -3,8 +3,8 @@
 Run: ``python benchmarks/bench_scope.py`` (about twenty seconds).
 
 "fetch": the driver's fetch of one acquired record, four channels of N points as 16-bit WORD
-blocks (``*OPC?``, then per channel ``:WAV:SOUR``, ``:WAV:PRE?``, ``:WAV:DATA?``), served by the
-twin (:mod:`simulators.infiniivision`) and, for the same commands and block sizes, by plain
+blocks (``*OPC?``, then per channel ``:WAV:SOUR CHANn;PRE?`` and ``:WAV:DATA?``), served by the
+twin (:mod:`simulators.infiniivision`) and, for the same messages and block sizes, by plain
 pyvisa-sim from a static YAML (its reader moves one byte per loop). "acquire": a whole record
 through the twin (``:SINGle`` on the generator's SYNC, the lab's physics, the fetch). "noise":
 the force record's white noise (rms of its second difference / √6) in 12-bit steps of its
@@ -52,15 +52,14 @@ def twin(n, what):
 
 def plain(n, path):
     block = f"#{len(str(2 * n))}{2 * n}" + "A" * (2 * n)
-    device = {"eom": {"TCPIP INSTR": {"q": "\n", "r": "\n"}},
+    device = {"eom": {"TCPIP INSTR": {"q": "\n", "r": "\n"}}, "delimiter": "",
               "error": {"error_queue": [{"q": "SYST:ERR?", "default": '+0,"No error"',
                                          "command_error": '-113,"Undefined header"'}]},
               "dialogues": [{"q": "*OPC?", "r": "1"},
-                            {"q": ":WAV:PRE?",
-                             "r": f"+1,+3,+{n},+1,+1.9531250E-05,+0.0E+00,+0,"
-                                  "+1.2207031E-05,+0.0E+00,+32768"},
-                            {"q": ":WAV:DATA?", "r": block}]
-              + [{"q": f":WAV:SOUR CHAN{k}"} for k in (1, 2, 3, 4)]}
+                            *({"q": f":WAV:SOUR CHAN{k};PRE?",
+                               "r": f"+1,+3,+{n},+1,+1.9531250E-05,+0.0E+00,+0,"
+                                    "+1.2207031E-05,+0.0E+00,+32768"} for k in (1, 2, 3, 4)),
+                            {"q": ":WAV:DATA?", "r": block}]}
     path.write_text(yaml.safe_dump({"spec": "1.1", "devices": {"scope": device},
                                     "resources": {ADDRESS: {"device": "scope"}}}))
     rm = pyvisa.ResourceManager(f"{path}@sim")

@@ -13,7 +13,7 @@ interface (:class:`~instruments.recorder.Recorder`):
 - ``trigger_delay`` t_d: ``:TIMebase:REFerence LEFT`` (one division from the left) and
   ``:TIMebase:POSition`` = t_d + range/10, so the first sample is t_d after the trigger;
 - a record: ``:SINGle``, ``*OPC?`` (returns when it has triggered and completed), then per
-  channel ``:WAVeform:SOURce``, ``:PREamble?`` and ``:DATA?`` as 16-bit ``WORD`` codes
+  channel ``:WAVeform:SOURce CHANn;PREamble?`` and ``:DATA?`` as 16-bit ``WORD`` codes
   (LSB first, unsigned), volts = (code − yref)·yinc + yorig, units = volts / (sensitivity ×
   conditioner gain) from the station file.
 """
@@ -272,8 +272,8 @@ class InfiniiVisionScope(Instrument, Recorder):
             data, overload, t = {}, {}, None
             for name in names:
                 ch = self.channels[name]
-                self.write(f":WAV:SOUR CHAN{ch.number}")
-                pre = Preamble(self.query(":WAV:PRE?"))
+                # one message: the source, then its preamble (header path :WAVeform)
+                pre = Preamble(self.query(f":WAV:SOUR CHAN{ch.number};PRE?"))
                 codes = self.query_binary_values(":WAV:DATA?", datatype="H",
                                                  is_big_endian=False)
                 if codes.size != pre.points:

@@ -136,7 +136,9 @@ def _data(twin, ch, params):
     fmt = twin.state[0]["wave_format"]
     codes = rec["codes"]
     if fmt == "ASC":
-        payload = ",".join(f"{v:+.6E}" for v in rec["volts"]).encode()
+        yinc = rec["full"] / 65536
+        volts = (codes - 32768) * yinc + rec["offset"]
+        payload = ",".join(f"{v:+.6E}" for v in volts).encode()
     else:
         unsigned = twin.state[0]["unsigned"]
         if fmt == "BYTE":
@@ -383,11 +385,13 @@ class InfiniiVision(Twin):
                 self.lab.clock.sleep((count - 1) * span)
         forced = set(self.on_record(names))
         if acq == "HRES":
-            bits, noise_scale = min(8 + 0.5 * math.log2(decimation), 12), 1 / math.sqrt(decimation)
+            bits, noise_scale = int(min(8 + 0.5 * math.log2(decimation), 12)), \
+                1 / math.sqrt(decimation)
         elif acq == "AVER":
-            bits, noise_scale = min(8 + 0.5 * math.log2(count), 16), 1 / math.sqrt(count)
+            bits, noise_scale = int(min(8 + 0.5 * math.log2(count), 16)), 1 / math.sqrt(count)
         else:
             bits, noise_scale = 8, 1.0
+        levels = 1 << bits
         rng = np.random.default_rng(abs(hash((round(t_trig * 1e12), points))) % (1 << 32))
         self.records = {}
         for n in self.active():
@@ -399,24 +403,24 @@ class InfiniiVision(Twin):
             else:
                 name, v = None, np.zeros(points)
             if ch["coupling"] == "AC":
-                v = v - v.mean()
+                v -= v.mean()
             if ch["invert"]:
                 v = -v
             if self.lab.noise:
-                v = v + FRONT_END_NOISE * full * noise_scale * rng.standard_normal(points)
+                v += rng.standard_normal(points) * (FRONT_END_NOISE * full * noise_scale)
             if name in forced:
-                v = v + np.sign(v + 1e-30) * 2 * full
+                v += np.sign(v + 1e-30) * 2 * full
             # the converter: 2^bits levels over the screen, clipped at its edges
-            u = (v - ch["offset"]) / full + 0.5           # 0 … 1 across the screen
-            levels = 2 ** bits
-            q = np.clip(np.floor(u * levels), 0, levels - 1)
-            codes = (q * (65536 / levels)).astype(np.int64)   # 16-bit codes, MSB aligned
-            codes[q == levels - 1] = 65535                    # clipped high: the top code
-            volts = (codes - 32768) * (full / 65536) + ch["offset"]
-            self.records[n] = {"codes": codes, "volts": volts, "points": points,
-                               "xinc": xinc, "xorig": xorig, "count": count,
-                               "full": full, "offset": ch["offset"],
-                               "clipped": bool((q == 0).any() or (q == levels - 1).any())}
+            u = (v - (ch["offset"] - full / 2)) * (levels / full)   # 0 … levels across
+            np.clip(u, 0, levels - 1, out=u)
+            q = u.astype(np.int32)                                 # floor (u ≥ 0)
+            codes = q << (16 - bits)                               # 16-bit, MSB aligned
+            top = q == levels - 1
+            codes[top] = 65535                                     # clipped high: top code
+            self.records[n] = {"codes": codes, "points": points, "xinc": xinc,
+                               "xorig": xorig, "count": count, "full": full,
+                               "offset": ch["offset"],
+                               "clipped": bool(top.any() or (q == 0).any())}
 
     def source_record(self):
         self.poll()

@@ -387,12 +387,12 @@ class Lab:
             if self.noise and noise_scale > 0:
                 settings = [zlib.crc32(("scope:" + ",".join(channels)).encode()), n]
                 key = self._noise_key(settings + _float_bits([fs, t0 - now]), count)
-                for name in channels:
+                rng = np.random.Generator(np.random.PCG64(np.random.SeedSequence(key)))
+                for name in channels:  # one stream, drawn in the channels' order
                     sensor = self.sensors[name]
                     rms = sensor.noise_rms * sensor.sensitivity * noise_scale
                     if rms > 0:
-                        clean[name] = clean[name] + rms * self._noise_rng(key, name) \
-                            .standard_normal(n)
+                        clean[name] = clean[name] + rms * rng.standard_normal(n)
             end = t0 + n / fs
             if end > now:
                 self.clock.sleep(end - now)
