@@ -89,10 +89,16 @@ def _source(kind):
 
 
 def _digitize(twin, ch, params):
+    """``:DIGitize [CHANnel<n>,...]``: acquire (the listed channels) and stop."""
+    sources = [_SOURCE.parse(twin, 0, p) for p in params]
+    if any(not s.startswith("CHAN") for s in sources):
+        raise ScpiError(-224, "Illegal parameter value")
+    twin.only = [int(s[4:]) for s in sources] or None
     twin.arm(single=True, blocking=True)
 
 
 def _single(twin, ch, params):
+    twin.only = None
     twin.arm(single=True, blocking=False)
 
 
@@ -176,6 +182,7 @@ def _xinc(twin, ch, params):
     return twin.format_number(twin.time_range() / twin.return_points())
 
 
+_SOURCE = _source(())
 C = ":CHANnel#"
 COMMANDS = (
     Setting(C + ":SCALe", "scale", Real("V", 1e-3, 5.0, 0.1)),
@@ -261,6 +268,7 @@ class InfiniiVision(Twin):
         self.running = True
         self.armed_at = None
         self.triggered = False
+        self.only = None
         super().__init__()
 
     def defaults(self):
@@ -285,6 +293,9 @@ class InfiniiVision(Twin):
         return self.state[0]["time_scale"] * DIVISIONS_H
 
     def active(self):
+        """Channels acquired: the displayed ones (or those ``:DIGitize`` lists)."""
+        if self.only:
+            return list(self.only)
         return [n for n in self.CHANNELS if self.state[n]["display"]]
 
     def acquire_rate(self):
