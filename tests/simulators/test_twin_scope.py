@@ -135,3 +135,14 @@ def test_scope_twin_survives_garbage(rig):
         scope.write(line)
         scope.clear()                                                   # drop any reply
     assert scope.query("*IDN?").startswith("KEYSIGHT")
+
+
+def test_digitize_acquires_the_listed_channels(rig):
+    gen, scope = _setup(rig)
+    scope.write(":DIGitize CHANnel2,CHAN3")
+    scope.write(":WAV:SOUR CHAN3")
+    assert int(scope.query(":WAV:PRE?").split(",")[2]) == 4000
+    scope.write(":WAV:SOUR CHAN1;:WAV:DATA?")              # not acquired: no block, -230
+    assert scope.query("SYST:ERR?").startswith("-230")
+    scope.write(":DIGitize EXT")
+    assert scope.query("SYST:ERR?") == '-224,"Illegal parameter value"'
