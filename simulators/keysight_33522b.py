@@ -20,6 +20,9 @@ Lab binding: each channel's state goes to ``lab.generator[n]``: the waveform and
 The rig's inputs (shaker amplifier, piezo driver) are 50 Ω terminated, so with
 ``OUTPut:LOAD 50`` (the default) they see the set amplitude, and with ``INF`` half of it.
 The SYNC output's rising edges (:meth:`Keysight33522B.sync_edge`) trigger the scope.
+A burst reaches the lab when it is fired (``*TRG``, ``TRIGger<n>``, with ``TRIGger<n>:DELay``);
+internally repeating bursts (trigger source ``IMMediate``) give SYNC edges but are not drawn
+in the lab, and an ``EXTernal`` trigger input is not wired on the rig (it never fires).
 """
 
 from __future__ import annotations
