@@ -29,9 +29,12 @@ def test_panel_start_pause_abort_screenshot(qtbot, tmp_path):
     assert xs is not None and len(xs) >= 5
     panel.toggle_pause()
     assert panel.status_label.text() == "paused"
-    qtbot.wait(300)  # a point being measured when pause was pressed may still land
+    # points already queued to the window, and the one being measured when pause was
+    # pressed, may still land (give them time: ~10 ms a point idle, up to ~1 s on 2 cores
+    # shared by many processes); then nothing more
+    qtbot.wait(1500)
     held = panel.n_points
-    qtbot.wait(500)
+    qtbot.wait(1500)
     assert panel.n_points == held
     assert panel.running
     panel.abort()
