@@ -27,6 +27,14 @@ TANGENTIAL_DAMPING = 1.0
 SETTLE_KE = 1e-8
 SETTLE_FORCE = 1e-2
 
+# the static criterion of a prepared packing (`simulators.dem.static`): the largest net force
+# (and torque / radius) on any grain relative to its weight, the kinetic energy relative to the
+# gravitational potential energy above the floor, and the mass fraction of grains without a
+# contact (none can rest under gravity: they must be settled onto the packing)
+STATIC_FORCE = 1e-4
+STATIC_KINETIC = 1e-10
+STATIC_LONELY = 1e-3
+
 # the cup of the paper: 2.54 cm diameter, 3.07 cm deep
 CUP_RADIUS = 0.0127
 CUP_HEIGHT = 0.0307

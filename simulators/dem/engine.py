@@ -122,6 +122,7 @@ class Simulation:
         self._set_walls(walls, bodies)
         self.f = np.zeros((n, 3))
         self.t = np.zeros((n, 3))
+        self.fout = np.zeros((n, 6))
         self.diag = np.zeros(8)
         self.time = 0.0
         self.steps = 0
@@ -229,8 +230,17 @@ class Simulation:
         return kernels
 
     def set_stiffness(self, scale=1.0):
-        """Scale both Young's moduli by `scale` (softened preparation) and reset the timestep."""
-        self.stiffness_scale = _positive("scale", scale)
+        """Scale both Young's moduli by `scale` (softened preparation) and reset the timestep.
+
+        The Mindlin springs ξ are rescaled by old/new modulus, so that every tangential force
+        k_t ξ (k_t ∝ G) is continuous across the change, as the normal forces are."""
+        old = getattr(self, "stiffness_scale", None)
+        scale = _positive("scale", scale)
+        if old is not None and old != scale:
+            self.whist *= old / scale
+            if hasattr(self, "hist"):
+                self.hist *= old / scale
+        self.stiffness_scale = scale
         E, nu = self.material["young"] * scale, self.material["poisson"]
         Ew, nuw = self.wall_material["young"] * scale, self.wall_material["poisson"]
         self.E_star = float(law.effective_young(E, nu, E, nu))
@@ -276,7 +286,7 @@ class Simulation:
             pairs = k.list_to_pairs(self.off, self.nbr, self.hist)
         inv = np.empty(n, np.int64)
         inv[perm] = np.arange(n)
-        for name in ("x", "v", "w", "r", "m", "inertia", "whist", "f", "t"):
+        for name in ("x", "v", "w", "r", "m", "inertia", "whist", "f", "t", "fout"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[perm]))
         if hasattr(self, "order"):
             self.order = self.order[perm]
@@ -350,7 +360,7 @@ class Simulation:
                 self.inv_i, self.x0, self.off, self.nbr, self.hist, self.wtype, self.wpt,
                 self.wnrm, self.wrad, self.wbody, self.whist, self.boff, self.bvel, self.bkind,
                 self.bmass, self.bfext, self.bdamp, series, P, first, self.wf_now, self.wf_sum,
-                self.diag, 0)
+                self.diag, 0, self.fout)
             self._first_kick = False
             self.wf_count += ns
             self.rebuilds += nreb
@@ -377,6 +387,49 @@ class Simulation:
         t0 = _time.perf_counter()
         self.run(nsteps)
         return _time.perf_counter() - t0
+
+    def _still_sweep(self, du=None, dth=None):
+        """One kernel sweep with nothing integrated (inverse masses zero, no damping): the
+        contact forces of the current state, or — given displacements `du` (n, 3) and
+        rotations `dth` (n, 3) — the state moved by them, Mindlin springs advanced by the
+        contact points' relative tangential displacement exactly as a step of velocity du/dt
+        would. Velocities end at zero. Returns (force, torque) per grain (gravity included)."""
+        k = self._kernels()
+        n = len(self.r)
+        P = self._params()
+        P[C.BETA] = P[C.BETA_W] = P[C.GLOBAL_DAMP] = P[C.GLOBAL_DAMP_ROT] = 0.0
+        self.v[:] = 0.0 if du is None else du / self.dt
+        self.w[:] = 0.0 if dth is None else dth / self.dt
+        zero = np.zeros(n)
+        bkind = np.zeros_like(self.bkind)  # walls held where they are
+        self.off, self.nbr, self.hist, nreb = k.run_steps(
+            1, self.x, self.v, self.w, self.f, self.t, self.r, self.m, zero, zero, self.x0,
+            self.off, self.nbr, self.hist, self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
+            self.whist, self.boff, self.bvel, bkind, self.bmass, self.bfext, self.bdamp,
+            np.zeros((1, len(self.bodies), 6)), P, self.dt, self.wf_now, self.wf_sum,
+            self.diag, 0, self.fout)
+        self.rebuilds += nreb
+        self.v[:] = 0.0
+        self.w[:] = 0.0
+        return self.fout[:, :3].copy(), self.fout[:, 3:].copy()
+
+    def static_forces(self):
+        """Net force and torque on each grain at rest (contacts and gravity; no damping, the
+        Mindlin springs as they are), in the simulation's grain order; velocities set to zero."""
+        return self._still_sweep()
+
+    def displace(self, du, dth):
+        """Move every grain by `du` and turn it by `dth` (rad) quasi-statically (one
+        `static_forces`-like sweep); returns the net force and torque after the move."""
+        du = np.asarray(du, float).reshape(-1, 3)
+        dth = np.asarray(dth, float).reshape(-1, 3)
+        self._still_sweep(du, dth)
+        return self._still_sweep()
+
+    @property
+    def grains_without_contact(self):
+        """Grains that touched nothing at the last step."""
+        return int(self.diag[7])
 
     # ------------------------------------------------------------------ diagnostics
     @property
@@ -488,6 +541,7 @@ class Simulation:
             wall_material=wmat, gravity=self.gravity.copy(),
             geometry=dict(geometry or {}, walls=walls),
             provenance=dict(provenance or {}),
+            velocities=self.v[order].copy(), angular_velocities=self.w[order].copy(),
         )
 
 

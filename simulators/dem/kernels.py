@@ -241,13 +241,14 @@ def _mindlin_coulomb(h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, kt, etat, fcrit)
 @njit(**_JIT)
 def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0):
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout):
     """Advance `nsteps` velocity-Verlet steps (forces, walls and integration fused).
 
     Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
     0 kinetic energy (full step), 1 max unbalanced force |F_i| over grains, 2 sum of contact
     normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
-    the last build, 6 rotational kinetic energy.
+    the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
+    (n, 6) the force and torque on each grain at the last step (drag included).
     """
     n = x.shape[0]
     nw = wtype.shape[0]
@@ -291,6 +292,10 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
         ncont = 0.0
         vmax = 0.0
         dmax2 = 0.0
+        lonely = 0.0
+        if last:
+            for i in range(n):
+                fout[i, 0] = 0.0  # column 0 counts contacts until grain i is complete
         for i in range(n):
             ri = r[i]
             mi = m[i]
@@ -400,6 +405,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 if last:
                     fsum += fne
                     ncont += 1.0
+                    fout[i, 0] += 1.0
             # ---------------- pairs j > i
             for s in range(off[i], off[i + 1]):
                 j = nbr[s]
@@ -489,6 +495,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 if last:
                     fsum += fne
                     ncont += 1.0
+                    fout[i, 0] += 1.0
+                    fout[j, 0] += 1.0
             # ---------------- i is complete: kick (½ + ½), drift, reset
             im = inv_m[i]
             ii = inv_i[i]
@@ -509,6 +517,14 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 ff = fx * fx + fy * fy + fz * fz
                 if ff > fmax:
                     fmax = ff
+                if fout[i, 0] == 0.0:
+                    lonely += 1.0
+                fout[i, 0] = fx
+                fout[i, 1] = fy
+                fout[i, 2] = fz
+                fout[i, 3] = tx
+                fout[i, 4] = ty
+                fout[i, 5] = tz
             vi0 += kick * fx * im
             vi1 += kick * fy * im
             vi2 += kick * fz * im
@@ -566,6 +582,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             diag[4] = math.sqrt(vmax)
             diag[5] = math.sqrt(dmax2)
             diag[6] = ker
+            diag[7] = lonely
         # ---------------- neighbour list: rebuild when a grain moved more than skin/2
         if dmax2 > half_skin2:
             off2, nbr2 = build_list(x, r, skin)

@@ -110,7 +110,9 @@ class Packing:
     ``friction``; ``wall_material`` the walls' ``young``, ``poisson`` and ``friction``.
     ``geometry`` describes the container (e.g. ``{"kind": "cup", "radius": ..., "height": ...}``
     or ``{"kind": "box", "lx": ..., "ly": ...}``). ``provenance`` records engine, protocol,
-    seed and parameters.
+    seed and parameters, and for a prepared packing its static numbers
+    (``provenance["static"]``, `simulators.dem.static.static_report`). ``velocities`` and
+    ``angular_velocities`` (n, 3), when known, are the grains' motion at hand-off (None: at rest).
     """
 
     positions: np.ndarray
@@ -126,10 +128,15 @@ class Packing:
     gravity: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, -9.81]))
     geometry: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    velocities: np.ndarray | None = None
+    angular_velocities: np.ndarray | None = None
 
     def __post_init__(self):
         self.positions = _arr(self.positions, float).reshape(-1, 3)
         n = len(self.positions)
+        for name in ("velocities", "angular_velocities"):
+            if getattr(self, name) is not None:
+                setattr(self, name, _arr(getattr(self, name), float).reshape(n, 3))
         self.radii = _arr(self.radii, float).reshape(n)
         self.masses = _arr(self.masses, float).reshape(n)
         self.inertia = _arr(self.inertia, float).reshape(n)
@@ -191,6 +198,9 @@ class Packing:
             f.attrs["format_version"] = FORMAT_VERSION
             for name in ("positions", "radii", "masses", "inertia", "gravity"):
                 f.create_dataset(name, data=getattr(self, name))
+            for name in ("velocities", "angular_velocities"):
+                if getattr(self, name) is not None:
+                    f.create_dataset(name, data=getattr(self, name))
             for group, obj in (("contacts", self.contacts), ("wall_contacts", self.wall_contacts)):
                 g = f.create_group(group)
                 for fname in obj.__dataclass_fields__:
@@ -208,7 +218,8 @@ class Packing:
         with h5py.File(path, "r") as f:
             if f.attrs.get("format") != "shaker-daq packing":
                 raise ValueError(f"{path} is not a shaker-daq packing file")
-            arrays = {name: f[name][()] for name in ("positions", "radii", "masses", "inertia", "gravity")}
+            arrays = {name: f[name][()] for name in ("positions", "radii", "masses", "inertia", "gravity",
+                                                     "velocities", "angular_velocities") if name in f}
             contacts = PairContacts(**{k: f["contacts"][k][()] for k in f["contacts"]})
             walls = WallContacts(**{k: f["wall_contacts"][k][()] for k in f["wall_contacts"]})
             meta = {name: json.loads(f.attrs[name]) for name in

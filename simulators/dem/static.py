@@ -1,0 +1,308 @@
+"""Static packings: the criterion every prepared packing meets, and the solver that reaches it.
+
+A packing is *static* (`static_report`) when
+
+* the largest net force on any grain — its contact forces (Hertz normal, Mindlin tangential
+  −k_t ξ capped at μF_n, as stored in the `Packing`) plus its weight — is at most
+  ``STATIC_FORCE`` = 1e-4 of its weight, and the largest net torque at most 1e-4 of m g r;
+* the kinetic energy is at most ``STATIC_KINETIC`` = 1e-10 of the gravitational potential
+  energy above the floor (a packing without velocities is at rest);
+* the grains without any contact carry less than ``STATIC_LONELY`` = 1e-3 of the mass M₀.
+  Under gravity such a grain cannot be at rest (its net force is its weight, so the force
+  criterion fails first): none is "caged" in a static packing, each must be settled onto it.
+
+Why it matters: in the linear response a grain without contacts follows the cup only through
+the air (M̃ loses its mass at 1 Hz), and at an imbalance the floppy modes of the contact
+network couple to the vertical drive; at a static state Σ m g·φ = 0 for every floppy mode φ
+(virtual work), so M̃(ω → 0) = M₀ (paper Eq. `zero`).
+
+`make_static` takes a nearly settled packing at its true stiffness to the criterion:
+
+1. a damped engine run (contact damping, a global drag of one per sound-crossing time) until
+   every grain touches something and the imbalance is below ``newton_start`` of the weight;
+2. Newton's method on the engine's own force law: the tangent stiffness K⁰ + K_geo of the
+   linearised packing (`simulators.dem.response.LinearResponse`: Hertz normal, Mindlin
+   tangential, rotations, geometric stiffness of the normal forces) gives the displacement
+   and rotation that cancel the residual forces and torques, K Δq = R; the move is applied by
+   the engine itself (`Simulation.displace`: positions moved, Mindlin springs advanced by the
+   contact points' tangential displacement and capped at Coulomb, exactly as in a time step),
+   so friction and its history stay the engine's. Levenberg–Marquardt damping (K + λ k̄ I) and
+   a step accepted only when the largest residual falls; the factorisation is reused while
+   the residual falls by ≥ ½ per step (chord method), else K is rebuilt;
+3. if a move left a grain without contacts, back to 1 (at most ``rounds`` times).
+
+It raises `NotStaticError` naming the number that missed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from simulators.dem import config as C
+from simulators.dem import contact_law as law
+from simulators.dem.engine import Simulation
+from simulators.dem.response import LinearResponse, ResponseParams, _single_thread_blas
+
+__all__ = ["NotStaticError", "static_report", "make_static", "settle_static"]
+
+
+class NotStaticError(RuntimeError):
+    """A packing could not be brought to the static criterion (the message names the number)."""
+
+    def __init__(self, message, report=None):
+        super().__init__(message)
+        self.report = report
+
+
+def _net_loads(packing):
+    """Net force (n, 3) and torque (n, 3) on every grain: stored contact forces + weight."""
+    n = packing.n_particles
+    m, r = packing.masses, packing.radii
+    F = m[:, None] * packing.gravity[None, :]
+    T = np.zeros((n, 3))
+    pc = packing.contacts
+    if len(pc):
+        i, j = pc.pairs[:, 0], pc.pairs[:, 1]
+        on_j = pc.normal_force[:, None] * pc.normals + pc.tangential_force
+        np.add.at(F, j, on_j)
+        np.add.at(F, i, -on_j)
+        c = np.cross(pc.normals, pc.tangential_force)
+        np.add.at(T, i, -(r[i] - 0.5 * pc.overlaps)[:, None] * c)
+        np.add.at(T, j, -(r[j] - 0.5 * pc.overlaps)[:, None] * c)
+    wc = packing.wall_contacts
+    if len(wc):
+        p = wc.particle
+        np.add.at(F, p, wc.normal_force[:, None] * wc.normals + wc.tangential_force)
+        c = np.cross(wc.normals, wc.tangential_force)
+        np.add.at(T, p, -(r[p] - 0.5 * wc.overlaps)[:, None] * c)
+    return F, T
+
+
+def static_report(packing):
+    """The static numbers of `packing` (module docstring) and whether it meets the criterion.
+
+    Returns a dict: ``force`` (max |F_i|/(m_i g)), ``torque`` (max |T_i|/(m_i g r_i)),
+    ``kinetic`` (kinetic / potential energy), ``lonely_fraction`` (mass fraction of grains
+    without a contact) and ``lonely`` (their number), ``coordination`` (mean contacts per
+    grain, walls included), ``few_contacts`` (grains with fewer than 3 contacts — held by
+    friction or resting on the floor, reported, not a failure), the thresholds, ``missed``
+    (the names of the numbers above their thresholds) and ``static`` (bool).
+    """
+    m, r = packing.masses, packing.radii
+    n = packing.n_particles
+    g = float(np.linalg.norm(packing.gravity))
+    if g == 0:
+        raise ValueError("`packing` has no gravity: the static criterion is relative to weight")
+    weight = m * g
+    F, T = _net_loads(packing)
+    force = float(np.max(np.linalg.norm(F, axis=1) / weight))
+    torque = float(np.max(np.linalg.norm(T, axis=1) / (weight * r)))
+    up = -packing.gravity / g
+    h = packing.positions @ up
+    potential = float(np.sum(weight * (h - np.min(h - r))))
+    kin = 0.0
+    if packing.velocities is not None:
+        kin += 0.5 * float(np.sum(m * np.sum(packing.velocities**2, axis=1)))
+    if packing.angular_velocities is not None:
+        kin += 0.5 * float(np.sum(packing.inertia * np.sum(packing.angular_velocities**2, axis=1)))
+    count = np.zeros(n, int)
+    np.add.at(count, packing.contacts.pairs.ravel(), 1)
+    np.add.at(count, packing.wall_contacts.particle, 1)
+    lonely = count == 0
+    rep = {
+        "force": force, "torque": torque, "kinetic": kin / potential if potential > 0 else 0.0,
+        "lonely": int(lonely.sum()), "lonely_fraction": float(m[lonely].sum() / m.sum()),
+        "coordination": float(count.mean()), "few_contacts": int(np.sum(count < 3)),
+        "thresholds": {"force": C.STATIC_FORCE, "torque": C.STATIC_FORCE,
+                       "kinetic": C.STATIC_KINETIC, "lonely_fraction": C.STATIC_LONELY},
+    }
+    rep["missed"] = [k for k, lim in rep["thresholds"].items()
+                     if not rep[k] <= lim or (k == "lonely_fraction" and rep[k] >= lim)]
+    rep["static"] = not rep["missed"]
+    return rep
+
+
+def _describe(rep):
+    return ", ".join(f"{k} = {rep[k]:.3g} (limit {rep['thresholds'][k]:g})" for k in rep["missed"])
+
+
+# ---------------------------------------------------------------- the solver
+def _residual(sim, F, T, touching):
+    """Largest |F|/(m g) and |T|/(m g r) over the grains that touch something."""
+    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
+    rf = np.linalg.norm(F, axis=1) / w
+    rt = np.linalg.norm(T, axis=1) / (w * sim.r)
+    return float(max(np.max(rf[touching], initial=0.0), np.max(rt[touching], initial=0.0)))
+
+
+def _touching(sim):
+    pk = sim.to_packing(original_order=False)
+    cnt = np.zeros(len(sim.r), int)
+    np.add.at(cnt, pk.contacts.pairs.ravel(), 1)
+    np.add.at(cnt, pk.wall_contacts.particle, 1)
+    return pk, cnt > 0
+
+
+class _Tangent:
+    """Factorised (K⁰ + K_geo + λ k̄ I) of the packing `pk` (the simulation's grain order)."""
+
+    def __init__(self, pk, lam):
+        lr = LinearResponse(pk, ResponseParams(damping="none", air=False, geometric=True))
+        K = lr.K0 + lr.Kg if lr.Kg is not None else lr.K0
+        d = K.diagonal()
+        self.kbar = float(np.median(d[d > 0])) if np.any(d > 0) else 1.0
+        perm = lr._ordering()
+        A = (K + lam * self.kbar * sp.identity(K.shape[0]))[perm][:, perm].tocsc()
+        with _single_thread_blas():
+            self.lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.01,
+                                options={"SymmetricMode": True})
+        self.perm, self.active, self.n, self.lam = perm, lr.active, pk.n_particles, lam
+
+    def step(self, F, T, r):
+        """(du, dθ) solving K Δq = R, rotations in the scaled coordinates θ' = rθ."""
+        R = np.concatenate([F, T / r[:, None]], axis=1).ravel()[self.active]
+        x = np.empty_like(R)
+        x[self.perm] = self.lu.solve(R[self.perm])
+        q = np.zeros(6 * self.n)
+        q[self.active] = x
+        q = q.reshape(self.n, 6)
+        return q[:, :3], q[:, 3:] / r[:, None]
+
+
+def _save(sim):
+    return {k: getattr(sim, k).copy() for k in ("x", "x0", "off", "nbr", "hist", "whist")}
+
+
+def _restore(sim, state):
+    for k, v in state.items():
+        setattr(sim, k, v)
+
+
+def _newton(sim, tol, max_iter, info, verbose=False):
+    """Newton–chord iterations on the engine's static forces (module docstring, step 2)."""
+    F, T = sim.static_forces()
+    pk, touch = _touching(sim)
+    res = _residual(sim, F, T, touch)
+    lam = 1e-6
+    tangent = None
+    it = 0
+    while it < max_iter and res > tol:
+        it += 1
+        if tangent is None or tangent.lam != lam:
+            tangent = _Tangent(pk, lam)
+            info["factorisations"] += 1
+        du, dth = tangent.step(F, T, sim.r)
+        state = _save(sim)
+        F2, T2 = sim.displace(du, dth)
+        pk2, touch2 = _touching(sim)
+        res2 = _residual(sim, F2, T2, touch2)
+        if verbose:
+            print(f"  newton {it}: residual {res:.3e} -> {res2:.3e} (λ {lam:.0e})")
+        if res2 < res and not np.any(touch & ~touch2):
+            slow = res2 > 0.5 * res
+            F, T, pk, touch, res = F2, T2, pk2, touch2, res2
+            if slow:
+                tangent = None           # rebuild K at the new state
+                lam = max(lam / 10, 1e-9)
+        else:
+            _restore(sim, state)
+            sim.static_forces()          # the restored springs' forces (and velocities zero)
+            lam *= 100
+            tangent = None
+            if lam > 1e2:
+                break
+    info["newton_iterations"] += it
+    return res, touch
+
+
+def settle_static(sim, *, crossing_time, restitution=C.RESTITUTION, tol=0.1 * C.STATIC_FORCE,
+                  newton_start=3e-3, max_crossings=400, max_newton=40, rounds=4, progress=None,
+                  verbose=False):
+    """Take the running simulation `sim` (true stiffness) to a static state in place.
+
+    Damped run (contact restitution `restitution`, drag 1/`crossing_time`) until every grain
+    touches something and the imbalance is below `newton_start` × weight (or
+    `max_crossings` crossing times), then Newton to `tol` × weight (module docstring). Returns
+    the log: steps, Newton iterations and factorisations, the residual reached, seconds.
+    """
+    t0 = time.perf_counter()
+    info = {"steps": 0, "newton_iterations": 0, "factorisations": 0, "rounds": 0}
+    g = float(np.linalg.norm(sim.gravity)) or 9.81
+    w = sim.m * g
+    chunk = max(50, int(math.ceil(0.5 * crossing_time / sim.dt)))
+    res = np.inf
+    for _ in range(rounds):
+        info["rounds"] += 1
+        sim.beta = sim.beta_w = law.damping_from_restitution(restitution)
+        sim.global_damping = 1.0 / crossing_time
+        sim.rotational_damping = None
+
+        def calm(s):
+            if s.grains_without_contact:
+                return False
+            return float(np.max(np.linalg.norm(s.fout[:, :3], axis=1) / w)) < newton_start
+
+        nmax = int(math.ceil(max_crossings * crossing_time / sim.dt))
+        info["steps"] += sim.run(nmax, chunk=chunk, callback=calm, progress=progress)
+        res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
+        if res <= tol and touch.all():
+            break
+    info["residual"] = res
+    info["seconds"] = time.perf_counter() - t0
+    return info
+
+
+def make_static(packing, *, tol=0.1 * C.STATIC_FORCE, restitution=None, crossing_time=None,
+                progress=None, verbose=False, **kw):
+    """`packing` (true stiffness, nearly settled) taken to the static criterion.
+
+    Parameters
+    ----------
+    packing : Packing with ``geometry["walls"]`` (from `prepare`, or read from LAMMPS)
+    tol : residual force aimed at (× weight; the criterion is ``STATIC_FORCE``)
+    restitution : contact restitution of the damped run (default the scene's or 0.5)
+    crossing_time : the damped run's time unit (s); default the time sound takes to cross the
+        fill's height at the packing's mean overlap stress
+    **kw : passed to `settle_static` (``newton_start``, ``max_crossings``, ...)
+
+    Returns a new Packing at rest, its provenance extended by ``static`` (`static_report`) and
+    ``make_static`` (the solver's log). Raises `NotStaticError` naming the number that missed.
+    """
+    if not packing.geometry.get("walls"):
+        raise ValueError("`packing.geometry` has no 'walls'")
+    e = restitution if restitution is not None else C.RESTITUTION
+    sim = Simulation.from_packing(packing, damping={"restitution": e})
+    tc = crossing_time if crossing_time is not None else _crossing_time(packing)
+    log = settle_static(sim, crossing_time=tc, restitution=e, tol=tol, progress=progress,
+                        verbose=verbose, **kw)
+    geo = {k: v for k, v in packing.geometry.items() if k != "walls"}
+    return finish(sim, geo, dict(packing.provenance), log)
+
+
+def finish(sim, geometry, provenance, log):
+    """The simulation's state as a Packing carrying its static report; raises if not static."""
+    pk = sim.to_packing(geometry=geometry, provenance=provenance)
+    rep = static_report(pk)
+    pk.provenance["static"] = rep
+    pk.provenance["make_static"] = log
+    if not rep["static"]:
+        raise NotStaticError(f"the packing is not static: {_describe(rep)}", rep)
+    return pk
+
+
+def _crossing_time(packing):
+    """Time for sound to cross the packing's height, from its median contact overlap."""
+    x, r = packing.positions, packing.radii
+    h = float(np.ptp(x[:, 2]) + 2 * r.mean())
+    E, nu = packing.material["young"], packing.material["poisson"]
+    Es = float(law.effective_young(E, nu, E, nu))
+    ov = packing.contacts.overlaps
+    dl = float(np.median(ov)) if len(ov) else 1e-6 * r.mean()
+    k = 2 * Es * math.sqrt(0.5 * r.mean() * dl)          # Hertz tangent stiffness
+    c = math.sqrt(k / float(np.mean(packing.masses))) * 2 * r.mean()
+    return h / c
