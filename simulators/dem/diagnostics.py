@@ -54,6 +54,23 @@ def packing_fraction(packing, margin=2.0):
     return float(phi[sel].mean())
 
 
+def stress_tensor(packing, volume):
+    """Mean stress of the grains in `volume` (m³), Pa, compression positive (Love–Weber):
+    σ = (1/V) Σ_c f_c ⊗ l_c over pair contacts (force on j, branch x_j − x_i) and wall
+    contacts (force on the grain, lever x_p − contact point); symmetric part. Its trace/3 is
+    the pressure p of a packing without body forces (§`sec:simulations`)."""
+    if not volume > 0:
+        raise ValueError(f"`volume` must be positive, got {volume!r}")
+    pc, wc = packing.contacts, packing.wall_contacts
+    x, r = packing.positions, packing.radii
+    fp = pc.normal_force[:, None] * pc.normals + pc.tangential_force
+    lp = x[pc.pairs[:, 1]] - x[pc.pairs[:, 0]]
+    fw = wc.normal_force[:, None] * wc.normals + wc.tangential_force
+    lw = (r[wc.particle] - 0.5 * wc.overlaps)[:, None] * wc.normals
+    s = (fp.T @ lp + fw.T @ lw) / volume
+    return 0.5 * (s + s.T)
+
+
 def contact_counts(packing, force_floor=1e-6):
     """Number of load-bearing contacts (pairs and walls) of each grain: normal force above
     `force_floor` × the mean contact force."""

@@ -36,11 +36,12 @@ import numpy as np
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
 from simulators.dem.detect import plane
+from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
 
 ENGINE_VERSION = "numba-1"
-PROTOCOLS = ("pour", "tap", "vibrate", "compact")
+PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
 # ------------------------------------------------------------------ helpers
@@ -357,7 +358,88 @@ def compact(sim, scene, *, static=59.2e3, peaks=(39.5e3, 79e3, 118.5e3, 79e3, 39
     return {"peaks": list(peaks), "cycles": cycles, "static": static}
 
 
-STAGES = {"tap": tap, "vibrate": vibrate, "compact": compact}
+def _mean_stress(sim, scene, lid):
+    """Stress tensor (Pa) of the grains below the lid, from their contacts (Love–Weber)."""
+    z = next(w["point"][2] for w in sim.current_walls() if w["name"] == lid)
+    return stress_tensor(sim.to_packing(geometry=scene.geometry), scene.footprint() * z)
+
+
+def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=10.0,
+            window=6, max_iterations=8, drag=0.3, prep_restitution=0.3, progress=None):
+    """The paper's MD preparation (§`sec:simulations`, the method of Makse et al. [mgjs]): a
+    frictionless packing at the pressure p = tr σ/3 = `pressure` (Pa), then friction, wall
+    friction and gravity are added.
+
+    Gravity and all friction are switched off and a free lid (the grains' mass) pushes the
+    grains down: first at `overpress` × P (the frictionless grains jam quickly), then at a
+    stress σ_zz servo-adjusted (σ_zz ← σ_zz P/p̄) until the mean p̄ over `window` snapshots,
+    5 sound-crossing times apart, of the grains' stress tensor (`stress_tensor` of their
+    contacts over the volume under the lid) is within `tolerance` of P; the lid's own σ_zz
+    is the check (the stress tensor's σ_zz must equal it). The compression runs at Young's
+    moduli × `soft` with every stress × `soft`: Hertz forces scale with E at fixed overlaps,
+    so this is the same packing as at the true moduli and P (P/E* sets the distance from
+    jamming), to which it is then stiffened exactly. Friction (springs from zero) comes back,
+    the lid is lifted and gravity restored; `relax` then brings the column to rest under its
+    weight (the side walls take their share as it settles: the Janssen effect)."""
+    if not (pressure > 0 and 0 < tolerance <= 0.02 and 0 < soft <= 1 and overpress >= 1
+            and window >= 1 and max_iterations >= 1):
+        raise ValueError("confine: need pressure > 0 (Pa), 0 < tolerance ≤ 0.02, 0 < soft ≤ 1, "
+                         "overpress ≥ 1, window ≥ 1, max_iterations ≥ 1")
+    g0 = sim.gravity.copy()
+    keep = {k: (sim.material.get(k, 0.0), sim.wall_material.get(k, 0.0))
+            for k in ("friction", "rolling_friction")}
+    for k in keep:
+        sim.material[k] = sim.wall_material[k] = 0.0
+    sim.gravity = np.zeros(3)
+    sim.set_stiffness(soft)
+    A = scene.footprint()
+    target = soft * pressure
+    _add_lid(sim, "lid", "plug", float(np.sum(sim.m)), -overpress * target * A)
+    b = sim.body_index("lid")
+    h = _top(sim)
+    rho = sim.material["density"]
+
+    def crossing(sig):  # sound crossing of the fill at a stress sig (Hertz: K ~ E*^{2/3} σ^{1/3})
+        return h / math.sqrt(sim.E_star ** (2 / 3) * sig ** (1 / 3) / (0.6 * rho))
+
+    tc = crossing(overpress * target)
+    _set_damping(sim, prep_restitution, drag / tc)
+    sim.run(_steps(sim, 300 * tc), chunk=_steps(sim, 10 * tc), progress=progress)
+    sim.bfext[b] = -target * A
+    tc = crossing(target)
+    _set_damping(sim, prep_restitution, drag / tc)
+    sim.run(_steps(sim, 50 * tc), progress=progress)
+    history = []
+    for _ in range(max_iterations):
+        snaps = []
+        for _ in range(window):
+            sim.run(_steps(sim, 5 * tc), progress=progress)
+            snaps.append(_mean_stress(sim, scene, "lid"))
+        sig = np.mean(snaps, axis=0)
+        p = float(np.trace(sig)) / 3
+        history.append({"pressure": p / soft, "spread": float(np.std([np.trace(s) / 3 for s in
+                                                                       snaps])) / soft,
+                        "stress_diagonal": (np.diag(sig) / soft).tolist(),
+                        "lid_stress": float(-sim.bfext[b] / A / soft)})
+        if abs(p / target - 1) < tolerance:
+            break
+        sim.bfext[b] *= target / p
+    sim.set_stiffness(1.0)
+    sim.bfext[b] /= soft
+    for k, (mu, mu_w) in keep.items():
+        sim.material[k], sim.wall_material[k] = mu, mu_w
+    sim.hist[:] = 0.0
+    sim.whist[:] = 0.0
+    sim.remove_walls(["lid"])
+    sim.gravity = g0
+    last = history[-1]
+    return {"pressure_target": float(pressure), "pressure": last["pressure"],
+            "pressure_spread": last["spread"], "stress_diagonal": last["stress_diagonal"],
+            "lid_stress": last["lid_stress"], "reached": abs(last["pressure"] / pressure - 1)
+            < tolerance, "iterations": history}
+
+
+STAGES = {"tap": tap, "vibrate": vibrate, "compact": compact, "pressure": confine}
 
 
 # ------------------------------------------------------------------ engines
