@@ -519,7 +519,26 @@ def _key(scene, protocol, schedule, engine):
     return hashlib.sha256(blob).hexdigest()[:20]
 
 
-def prepare(scene, protocol="pour", *, engine=None, cache=True, progress=None, **schedule):
+def _engine(engine, mpi_ranks):
+    """The `Engine` named ("numba", "lammps"), given as an instance, or the default."""
+    if engine is not None and not isinstance(engine, str):
+        if mpi_ranks is not None:
+            raise ValueError("`mpi_ranks` goes with engine='lammps'; an Engine instance has its own")
+        return engine
+    name = engine or "numba"
+    if name == "lammps":
+        from simulators.dem.lammps import LammpsEngine  # here: that module builds on this one
+
+        return LammpsEngine(mpi_ranks=1 if mpi_ranks is None else mpi_ranks)
+    if name != "numba":
+        raise ValueError(f"`engine` must be 'numba', 'lammps' or an Engine, got {engine!r}")
+    if mpi_ranks not in (None, 1):
+        raise ValueError("`mpi_ranks` goes with engine='lammps' (the numba engine runs on one machine)")
+    return NumbaEngine()
+
+
+def prepare(scene, protocol="pour", *, engine=None, mpi_ranks=None, cache=True, progress=None,
+            **schedule):
     """Prepare a static packing of `scene` by `protocol` (module docstring).
 
     Parameters
@@ -527,7 +546,9 @@ def prepare(scene, protocol="pour", *, engine=None, cache=True, progress=None, *
     scene : `Scene` from `simulators.dem.cup_scene` / `box_scene`
     protocol : "pour", "tap", "vibrate", "compact" or a sequence of them (pouring first is
         implied), e.g. ``("vibrate", "tap")``
-    engine : an `Engine` (default `NumbaEngine`)
+    engine : "numba" (default, `NumbaEngine`), "lammps" (`simulators.dem.lammps.LammpsEngine`:
+        ``mpirun -np mpi_ranks lmp``, protocol "pour") or an `Engine` instance
+    mpi_ranks : MPI ranks of engine="lammps" (default 1)
     cache : True (default cache dir), False, or a directory
     progress : True for a tqdm bar, a tqdm-like object, or a callable ``f(done, total)``
     **schedule : protocol parameters, by name (``taps=4``) or prefixed with the stage
@@ -547,7 +568,7 @@ def prepare(scene, protocol="pour", *, engine=None, cache=True, progress=None, *
         raise ValueError(f"`protocol` must be among {PROTOCOLS}, got {protocol!r}")
     if protocol[0] != "pour":
         protocol = ("pour", *protocol)
-    engine = NumbaEngine() if engine is None else engine
+    engine = _engine(engine, mpi_ranks)
     path = None
     start = None
     if cache:
