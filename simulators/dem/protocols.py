@@ -364,28 +364,11 @@ def _mean_stress(sim, scene, lid):
     return stress_tensor(sim.to_packing(geometry=scene.geometry), scene.footprint() * z)
 
 
-def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=10.0,
-            window=6, max_iterations=8, drag=0.3, prep_restitution=0.3, progress=None):
-    """The paper's MD preparation (§`sec:simulations`, the method of Makse et al. [mgjs]): a
-    frictionless packing at the pressure p = tr σ/3 = `pressure` (Pa), then friction, wall
-    friction and gravity are added.
-
-    Gravity and all friction are switched off and a free lid (the grains' mass) pushes the
-    grains down: first at `overpress` × P (the frictionless grains jam quickly), then at a
-    stress σ_zz servo-adjusted (σ_zz ← σ_zz P/p̄) until the mean p̄ over `window` snapshots,
-    5 sound-crossing times apart, of the grains' stress tensor (`stress_tensor` of their
-    contacts over the volume under the lid) is within `tolerance` of P; the lid's own σ_zz
-    is the check (the stress tensor's σ_zz must equal it). The compression runs at Young's
-    moduli × `soft` with every stress × `soft`: Hertz forces scale with E at fixed overlaps,
-    so this is the same packing as at the true moduli and P (P/E* sets the distance from
-    jamming), to which it is then stiffened exactly. Friction (springs from zero) comes back,
-    the lid is lifted and gravity restored; `relax` then brings the column to rest under its
-    weight (the side walls take their share as it settles: the Janssen effect)."""
-    if not (pressure > 0 and 0 < tolerance <= 0.02 and 0 < soft <= 1 and overpress >= 1
-            and window >= 1 and max_iterations >= 1):
-        raise ValueError("confine: need pressure > 0 (Pa), 0 < tolerance ≤ 0.02, 0 < soft ≤ 1, "
-                         "overpress ≥ 1, window ≥ 1, max_iterations ≥ 1")
-    g0 = sim.gravity.copy()
+def _compress(sim, scene, pressure, tolerance, soft, overpress, window, max_iterations, drag,
+              prep_restitution, progress):
+    """`confine`'s first part: frictionless grains without gravity under a servo lid at the
+    mean stress `pressure` (at moduli × `soft`, stresses × `soft`); the lid stays on.
+    Returns (the friction coefficients switched off, the servo's history)."""
     keep = {k: (sim.material.get(k, 0.0), sim.wall_material.get(k, 0.0))
             for k in ("friction", "rolling_friction")}
     for k in keep:
@@ -424,6 +407,39 @@ def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=
         if abs(p / target - 1) < tolerance:
             break
         sim.bfext[b] *= target / p
+    return keep, history
+
+
+def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=10.0,
+            window=6, max_iterations=8, drag=0.3, prep_restitution=0.3, progress=None):
+    """The paper's MD preparation (§`sec:simulations`, the method of Makse et al. [mgjs]): a
+    frictionless packing at the pressure p = tr σ/3 = `pressure` (Pa), then friction, wall
+    friction and gravity are added.
+
+    Gravity and all friction are switched off and a free lid (the grains' mass) pushes the
+    grains down: first at `overpress` × P (the frictionless grains jam quickly), then at a
+    stress σ_zz servo-adjusted (σ_zz ← σ_zz P/p̄) until the mean p̄ over `window` snapshots,
+    5 sound-crossing times apart, of the grains' stress tensor (`stress_tensor` of their
+    contacts over the volume under the lid) is within `tolerance` of P; the lid's own σ_zz
+    is the check (the stress tensor's σ_zz must equal it). The compression runs at Young's
+    moduli × `soft` with every stress × `soft`: Hertz forces scale with E at fixed overlaps,
+    so this is the same packing as at the true moduli and P (P/E* sets the distance from
+    jamming), to which it is then stiffened exactly. Friction (springs from zero) comes back,
+    the lid is lifted and gravity restored; `relax` then brings the column to rest under its
+    weight (the side walls take their share as it settles: the Janssen effect)."""
+    if not (pressure > 0 and 0 < tolerance <= 0.02 and 0 < soft <= 1 and overpress >= 1
+            and window >= 1 and max_iterations >= 1):
+        raise ValueError("confine: need pressure > 0 (Pa), 0 < tolerance ≤ 0.02, 0 < soft ≤ 1, "
+                         "overpress ≥ 1, window ≥ 1, max_iterations ≥ 1")
+    g0 = sim.gravity.copy()
+    keep, history = _compress(sim, scene, pressure, tolerance, soft, overpress, window,
+                              max_iterations, drag, prep_restitution, progress)
+    last = history[-1]
+    if not abs(last["pressure"] / pressure - 1) < tolerance:
+        raise RuntimeError(f"confine: the pressure reached {last['pressure']:.4g} Pa after "
+                           f"{len(history)} servo steps, target {pressure:.4g} Pa ± "
+                           f"{100 * tolerance:g} %")
+    b = sim.body_index("lid")
     sim.set_stiffness(1.0)
     sim.bfext[b] /= soft
     for k, (mu, mu_w) in keep.items():
@@ -432,11 +448,9 @@ def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=
     sim.whist[:] = 0.0
     sim.remove_walls(["lid"])
     sim.gravity = g0
-    last = history[-1]
     return {"pressure_target": float(pressure), "pressure": last["pressure"],
             "pressure_spread": last["spread"], "stress_diagonal": last["stress_diagonal"],
-            "lid_stress": last["lid_stress"], "reached": abs(last["pressure"] / pressure - 1)
-            < tolerance, "iterations": history}
+            "lid_stress": last["lid_stress"], "iterations": history}
 
 
 STAGES = {"tap": tap, "vibrate": vibrate, "compact": compact, "pressure": confine}

@@ -1,0 +1,53 @@
+"""Statistics of a preparation-protocol study (paper Fig. `repro`): the main resonance of a
+filling's M̃(f) and how much fillings of one protocol differ (`benchmarks/bench_protocols.py`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def main_resonance(f, m):
+    """f_g: the peak of |M̃| on the grid `f` (Hz), refined by a parabola in log f."""
+    a = np.abs(m)
+    k = int(np.argmax(a))
+    if 0 < k < len(f) - 1:
+        x = np.log(f[k - 1:k + 2])
+        c2, c1, _ = np.polyfit(x, a[k - 1:k + 2], 2)
+        if c2 < 0:
+            return float(np.exp(-c1 / (2 * c2)))
+    return float(f[k])
+
+
+def curve_spread(f, curves, fg):
+    """Median over 0.5–1.5 f_g of std/mean of |M̃| across fillings (their reproducibility)."""
+    a = np.abs(np.asarray(curves))
+    band = (f >= 0.5 * fg) & (f <= 1.5 * fg)
+    return float(np.median(a[:, band].std(axis=0, ddof=1) / a[:, band].mean(axis=0)))
+
+
+def summarise(rows):
+    """Per-protocol statistics of per-filling results {"f_g", "m_low", ...}."""
+    out = {}
+    for name in dict.fromkeys(r["label"] for r in rows):
+        rs = [r for r in rows if r["label"] == name]
+        fg = np.array([r["f_g"] for r in rs])
+        s = {"n": len(rs), "f_g": float(fg.mean()),
+             "f_g_std": float(fg.std(ddof=1)) if len(rs) > 1 else float("nan")}
+        s["f_g_rel"] = s["f_g_std"] / s["f_g"]
+        for key in ("m_low", "m_1hz", "phi", "coordination", "side_share"):
+            v = np.array([r[key] for r in rs])
+            s[key] = float(v.mean())
+            s[key + "_std"] = float(v.std(ddof=1)) if len(rs) > 1 else float("nan")
+        if len(rs) > 1:
+            s["curve_spread"] = curve_spread(np.asarray(rs[0]["f"]),
+                                             [np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"])
+                                              for r in rs], s["f_g"])
+        out[name] = s
+    return out
+
+
+def difference(s, a, b):
+    """(f_g(a) − f_g(b), its standard error) from the per-protocol statistics."""
+    d = s[a]["f_g"] - s[b]["f_g"]
+    err = np.hypot(s[a]["f_g_std"] / np.sqrt(s[a]["n"]), s[b]["f_g_std"] / np.sqrt(s[b]["n"]))
+    return float(d), float(err)
