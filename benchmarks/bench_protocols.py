@@ -121,7 +121,7 @@ def run(args):
     cache = cache_dir()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    todo = jobs(args)
+    todo = jobs(args)[::-1] if args.reverse else jobs(args)
     for k, (label, proto, sched, seed) in enumerate(todo):
         path = out / f"{label}-n{args.n}-s{seed}.json"
         if path.is_file():
@@ -251,6 +251,8 @@ def main(argv=None):
     ap.add_argument("--only", nargs="*", choices=STUDY, help="protocols to run")
     ap.add_argument("--convergence", action="store_true", help="also the cycle-count study")
     ap.add_argument("--convergence-seeds", type=int, default=3)
+    ap.add_argument("--reverse", action="store_true",
+                    help="run the fillings in reverse order (a second worker beside a first)")
     ap.add_argument("--out", default=str(cache_dir().parent / "protocol-study"))
     ap.add_argument("--png", default="protocols.png")
     args = ap.parse_args(argv)
