@@ -52,7 +52,17 @@ PAPER = {"pour": "simple filling", "tap": "filling + tapping",
          "vibrate": "sinusoidal vibration, plug", "compact": "mechanical compaction",
          "pressure": "MD: pressure, then friction + gravity"}
 # cycle counts of the convergence study: per vibration step, per compaction set
-CYCLES = {"vibrate": (5, 15, 45, 135), "compact": (2, 20, 200)}
+# (the defaults, 15 and 2, are the main table's fillings; 200 per set is the paper's compaction)
+CYCLES = {"vibrate": (5, 15, 45), "compact": (2, 20, 200)}
+
+
+def default_cycles(protocol):
+    """The stage's default cycle count (per vibration step, per compaction set)."""
+    import inspect
+
+    from simulators.dem.protocols import STAGES
+
+    return inspect.signature(STAGES[protocol]).parameters["cycles"].default
 
 
 # ---------------------------------------------------------------- running fillings
@@ -110,6 +120,8 @@ def jobs(args):
             if args.only and proto not in args.only:
                 continue
             for c in counts:
+                if c == default_cycles(proto):
+                    continue        # the main table's fillings
                 for seed in range(args.convergence_seeds):
                     out.append((f"{proto}@{c}", proto, {"cycles": c}, seed))
     return out
@@ -214,6 +226,9 @@ def report(args):
     if not rows:
         raise SystemExit(f"no results in {args.out} for n = {args.n}; run with --run first")
     stats = summarise(rows)
+    for proto in CYCLES:
+        if proto in stats:
+            stats[f"{proto}@{default_cycles(proto)}"] = stats[proto]
     labels = [p for p in STUDY] + [f"{p}@{c}" for p, cs in CYCLES.items() for c in cs]
     print(f"cup_scene({args.n}, friction=0.5), seeds as fillings; results in {args.out}\n")
     print(table(stats, labels))
