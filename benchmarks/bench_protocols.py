@@ -112,8 +112,9 @@ def run_filling(n, seed, protocol, schedule, cache):
 def jobs(args):
     """(label, protocol, schedule, seed) of every filling asked for."""
     out = []
+    seeds = np.roll(np.arange(args.seeds), -args.start_seed).tolist()
     for proto in args.only or STUDY:
-        for seed in range(args.seeds):
+        for seed in seeds:
             out.append((proto, proto, {}, seed))
     if args.convergence:
         for proto, counts in CYCLES.items():
@@ -122,7 +123,7 @@ def jobs(args):
             for c in counts:
                 if c == default_cycles(proto):
                     continue        # the main table's fillings
-                for seed in range(args.convergence_seeds):
+                for seed in np.roll(np.arange(args.convergence_seeds), -args.start_seed).tolist():
                     out.append((f"{proto}@{c}", proto, {"cycles": c}, seed))
     return out
 
@@ -133,7 +134,7 @@ def run(args):
     cache = cache_dir()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    todo = jobs(args)[::-1] if args.reverse else jobs(args)
+    todo = jobs(args)
     for k, (label, proto, sched, seed) in enumerate(todo):
         path = out / f"{label}-n{args.n}-s{seed}.json"
         if path.is_file():
@@ -266,8 +267,8 @@ def main(argv=None):
     ap.add_argument("--only", nargs="*", choices=STUDY, help="protocols to run")
     ap.add_argument("--convergence", action="store_true", help="also the cycle-count study")
     ap.add_argument("--convergence-seeds", type=int, default=3)
-    ap.add_argument("--reverse", action="store_true",
-                    help="run the fillings in reverse order (a second worker beside a first)")
+    ap.add_argument("--start-seed", type=int, default=0,
+                    help="begin with this seed (workers side by side then pour different seeds)")
     ap.add_argument("--out", default=str(cache_dir().parent / "protocol-study"))
     ap.add_argument("--png", default="protocols.png")
     args = ap.parse_args(argv)
