@@ -273,19 +273,26 @@ class _Script:
         if mur > 0:
             pair += f" rolling sds {c['kr']:.10g} {c['gr']:.10g} {mur:.10g}"
         self.add(f"timestep {c['dt']:.10g}", pair + " damping tsuji")
-        wall = (f"granular hertz {c['kn_wall']:.10g} {e:.10g} tangential mindlin "
-                f"{c['kt_wall']:.10g} {gt} {wall_friction:.10g}")
         murw = sc.wall_material.get("rolling_friction", 0.0) if wall_friction > 0 else 0.0
-        if murw > 0:
-            wall += f" rolling sds {c['kr_wall']:.10g} {c['gr_wall']:.10g} {murw:.10g}"
         if self.walls != (scale, wall_friction):
             for k, w in enumerate(sc.walls):
                 if self.walls is not None:
                     self.add(f"unfix w{k}")
-                self.add(f"fix w{k} all wall/gran {wall} damping tsuji {_wall_shape(w)} contacts")
+                # LAMMPS' zcylinder takes R* = 2Rr/(2R − r) (a wall of radius −2R) where this
+                # engine takes R* = r: its stiffnesses × √(1 − r/2R) give this engine's forces
+                f = math.sqrt(1 - float(sc.radii.mean()) / (2 * w["radius"])) if (
+                    w["type"] == "cylinder") else 1.0
+                law = (f"granular hertz {f * c['kn_wall']:.10g} {e:.10g} tangential mindlin "
+                       f"{f * c['kt_wall']:.10g} {gt} {wall_friction:.10g}")
+                if murw > 0:
+                    law += f" rolling sds {c['kr_wall']:.10g} {c['gr_wall']:.10g} {murw:.10g}"
+                self.add(f"fix w{k} all wall/gran {law} damping tsuji {_wall_shape(w)} contacts")
             self.walls = (scale, wall_friction)
         if self.drag:
             self.add("unfix drag")
+        self.drag = drag > 0
+        if not self.drag:
+            return c
         # the drag F = −γ m v of this engine's global damping; once the grains have landed a
         # Langevin thermostat at zero temperature (no noise), whose ``omega yes`` also drags
         # the spins (rate 25/3 γ) that ``fix viscous`` leaves free (a grain spinning about
@@ -294,7 +301,6 @@ class _Script:
             self.add(f"fix drag all langevin 0.0 0.0 {1.0 / drag:.10g} 1 omega yes")
         else:
             self.add(f"fix drag all viscous {drag * self.mass:.10g}")
-        self.drag = True
         return c
 
     def run(self, label, seconds, c, halt=None, every=None):
@@ -325,13 +331,15 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     `simulators.dem.static.make_static`'s.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
-    position, velocity, spin and, per wall, contact flag and force on the grain) and
-    ``contacts.dump`` (per pair in contact: ids, distance, normal and tangential force on the
-    first grain), read back by `read_lammps_dump`.
+    position, velocity, spin, net force and torque, and per wall the contact flag and its
+    force on the grain) and ``contacts.dump`` (per pair in contact: ids, distance, normal and
+    tangential force on the first grain), read back by `read_lammps_dump`.
 
     Differences that remain with LAMMPS 2021: the drag on the spins is 25/3 times stronger
-    than on translations (``fix langevin ... omega yes``); the walls' rolling resistance is SDS (`contact_coefficients`); the cup's wall has R* = 2Rr/(2R − r)
-    in ``zcylinder`` (R* = r here, 2 % in R* for 20 000 grains).
+    than on translations (``fix langevin ... omega yes``) and the pour's drag is on
+    translations only (``fix viscous``); the walls' rolling resistance is SDS
+    (`contact_coefficients`); the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is
+    compensated in its stiffness for the mean grain (exact for equal grains).
     """
     protocol = (protocol,) if isinstance(protocol, str) else tuple(protocol)
     if protocol != ("pour",):
@@ -386,12 +394,13 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     s.run("final", final_crossings * tc, c, halt=f"v_ker < {settle_ke:.6g}")
     # the state read back (the forces of the last step, the drag removed)
     walls = " ".join(f"f_w{k}[1] f_w{k}[2] f_w{k}[3] f_w{k}[4]" for k in range(len(sc.walls)))
-    s.add("unfix drag", "write_data final.data",
+    s.add(*(["unfix drag"] if s.drag else []), "write_data final.data",
           "compute pl all pair/local dist fx fy fz p1 p2 p3 cutoff radius",
           "compute pr all property/local patom1 patom2 cutoff radius",
           "dump dc all local 1 contacts.dump c_pr[1] c_pr[2] "
           + " ".join(f"c_pl[{k}]" for k in range(1, 8)),
-          "dump da all custom 1 atoms.dump id radius x y z vx vy vz omegax omegay omegaz " + walls,
+          "dump da all custom 1 atoms.dump id radius x y z vx vy vz omegax omegay omegaz fx fy fz "
+          "tqx tqy tqz " + walls,
           "dump_modify dc format float %.17g", "dump_modify da format float %.17g sort id",
           "run 0")
     return "\n".join(s.lines) + "\n"
@@ -546,9 +555,14 @@ class LammpsEngine(P.Engine):
                                 text=True)
         done = 0
         log = d / "log.lammps"
-        while proc.poll() is None:
-            time.sleep(2.0)
-            done = _report(progress, log, planned, done)
+        try:
+            while proc.poll() is None:
+                time.sleep(1.0)
+                done = _report(progress, log, planned, done)
+        finally:
+            if proc.poll() is None:  # interrupted: do not leave LAMMPS running
+                proc.kill()
+                proc.wait()
         out = proc.stdout.read() if proc.stdout else ""
         info = _parse_log(log) if log.is_file() else {}
         info.update({"command": " ".join(cmd), "mpi_ranks": self.mpi_ranks,

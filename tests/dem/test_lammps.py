@@ -1,15 +1,40 @@
-"""LAMMPS data reader: geometry, Hertz forces and walls from a hand-made file and the bench."""
+"""LAMMPS: the data reader (hand-made file, the bench), the engine's input (this engine's
+contact law written for LAMMPS), a committed LAMMPS run read back with its contact network,
+and LAMMPS itself on the law and end to end when ``lmp`` is installed."""
 
 import math
+import os
+import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from simulators.dem import read_lammps_data
-from simulators.dem.lammps import read_lammps_atoms
+from simulators.dem import box_scene, cup_scene, prepare, read_lammps_data
+from simulators.dem import contact_law as law
+from simulators.dem.lammps import (
+    LammpsEngine,
+    contact_summary,
+    initial_data,
+    lammps_input,
+    lammps_restitution,
+    read_lammps_atoms,
+    read_lammps_dump,
+)
+from simulators.dem.protocols import _scene_sim
 
-BENCH = Path("/work/shared/bench/lammps")
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
+needs_bench = pytest.mark.skipif(
+    not (BENCH / "settled_n5k.data").is_file(),
+    reason=f"LAMMPS bench packings not found in {BENCH} (set SHAKER_DAQ_BENCH)")
+LMP = shutil.which("lmp")
+needs_lmp = pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) is not installed")
+# a LAMMPS 2021 run of lammps_input(cup_scene(300), soft=1e-4, stiffen=(1e-3, 1e-2, 0.1, 1),
+# ramp_crossings=20, final_crossings=40) on one rank: its input and the two dumps read back
+FIXTURE = ROOT / "tests" / "data" / "lammps_cup300"
 
 DATA = """LAMMPS data file (hand made)
 
@@ -95,6 +120,7 @@ def test_bad_input(tmp_path):
         read_lammps_data(bad)
 
 
+@needs_bench
 def test_bench_packing():
     pk = read_lammps_data(BENCH / "settled_n5k.data")
     assert len(pk) == 5000
@@ -107,3 +133,281 @@ def test_bench_packing():
     # the floor is pushed down; no wall pulls
     assert pk.wall_forces()["bottom"][2] < 0
     assert np.all(pk.wall_contacts.normal_force > 0)
+
+
+# ------------------------------------------------------------------ the engine's LAMMPS input
+def _after(line, word, k=1):
+    """The k numbers following `word` in a LAMMPS command line."""
+    w = line.split()
+    i = w.index(word)
+    return [float(v) for v in w[i + 1:i + 1 + k]]
+
+
+def _tsuji_ratio(e):
+    """LAMMPS' damping tsuji: α(e) (pair_granular.cpp), as a ratio β of η = β√(m* k_n)."""
+    a = (1.2728 - 4.2783 * e + 11.087 * e**2 - 22.348 * e**3 + 27.467 * e**4 - 18.022 * e**5
+         + 4.8218 * e**6)
+    return a * math.sqrt(2 / 3)
+
+
+def test_input_writes_this_engines_contact_law(tmp_path):
+    sc = cup_scene(2000, seed=3)
+    lines = lammps_input(sc).splitlines()
+    E, nu, Ew, nuw = 411e9, 0.28, 70e9, 0.33  # tungsten grains, aluminium cup
+    Es = E / (2 * (1 - nu**2))
+    Gs = E / (4 * (2 - nu) * (1 + nu))
+    Esw = 1 / ((1 - nu**2) / E + (1 - nuw**2) / Ew)
+    Gsw = 1 / (2 * (2 - nu) * (1 + nu) / E + 2 * (2 - nuw) * (1 + nuw) / Ew)
+    pair = [ln for ln in lines if ln.startswith("pair_coeff")]
+    # the pour at Young's moduli × 1e-3, the last stage at the true ones: F = kn √(R*δ) δ
+    assert _after(pair[0], "hertz")[0] == pytest.approx(4 / 3 * Es * 1e-3, rel=1e-9)
+    kn, e_l = _after(pair[-1], "hertz", 2)
+    assert kn == pytest.approx(4 / 3 * Es, rel=1e-9)
+    assert _after(pair[-1], "mindlin", 3) == pytest.approx([8 * Gs, 1.0, 0.5], rel=1e-9)
+    # LAMMPS' restitution chosen so that its damping is this engine's for e = 0.5 (LAMMPS
+    # would give 0.62 for 0.5 asked); the pour's for 0.3
+    assert _tsuji_ratio(e_l) == pytest.approx(law.damping_from_restitution(0.5), rel=1e-8)
+    assert _tsuji_ratio(_after(pair[0], "hertz", 2)[1]) == pytest.approx(
+        law.damping_from_restitution(0.3), rel=1e-8)
+    floor = [ln for ln in lines if ln.startswith("fix w0 ")]
+    side = [ln for ln in lines if ln.startswith("fix w1 ")]
+    assert all(ln.endswith("zplane 0 NULL contacts") for ln in floor)
+    assert all(ln.endswith("zcylinder 0.012699999999999999 contacts") for ln in side)
+    # walls: this engine's tungsten–aluminium E*, G* (not hertz/material's E/(2(1 − ν)));
+    # the cylinder's × √(1 − r/2R) for LAMMPS' R* = 2Rr/(2R − r)
+    assert _after(floor[-1], "hertz")[0] == pytest.approx(4 / 3 * Esw, rel=1e-9)
+    assert _after(floor[-1], "mindlin", 3) == pytest.approx([8 * Gsw, 1.0, 0.5], rel=1e-9)
+    f = math.sqrt(1 - sc.radii[0] / (2 * 0.0127))
+    assert _after(side[-1], "hertz")[0] == pytest.approx(4 / 3 * Esw * f, rel=1e-9)
+    # wall rolling resistance μ_r = 0.2 μ; while stiffening the walls are frictionless
+    assert _after(side[-1], "sds", 3)[2] == pytest.approx(0.1)
+    assert [_after(ln, "mindlin", 3)[2] for ln in floor] == [0.5, 0, 0, 0, 0.5]
+    # timestep 0.15 T_R at the true stiffness, T_R = π r √(ρ/G)/(0.1631 ν + 0.8766)
+    G = E / (2 * (1 + nu))
+    TR = math.pi * sc.radii[0] * math.sqrt(19300 / G) / (0.1631 * nu + 0.8766)
+    dts = [float(ln.split()[1]) for ln in lines if ln.startswith("timestep")]
+    assert dts[-1] == pytest.approx(0.15 * TR, rel=1e-9)
+    assert dts[0] == pytest.approx(0.15 * TR / math.sqrt(1e-3), rel=1e-9)
+    stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(lines), re.M)
+    assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.01", "stiffen_0.1",
+                                      "stiffen_1", "ramp", "final"]
+    # the fall lasts √(2h/g) for the highest grain of the start
+    (tmp_path / "start.data").write_text(initial_data(sc))
+    h = read_lammps_atoms(tmp_path / "start.data")["x"][:, 2].max()
+    assert int(stages[0][1]) == math.ceil(math.sqrt(2 * h / 9.81) / dts[0])
+    assert "variable grav equal ramp(0.4905,9.81)" in lines
+    assert lines[-1] == "run 0" and "write_data final.data" in lines
+
+
+def test_input_box_planes():
+    sc = box_scene(500, friction=0.3)
+    lines = lammps_input(sc).splitlines()
+    lx = sc.geometry["lx"]
+    walls = [ln for ln in lines if ln.startswith("fix w") and "wall/gran" in ln][-5:]
+    shapes = [" ".join(ln.split()[-4:-1]) for ln in walls]
+    assert shapes == ["zplane 0 NULL", "xplane 0 NULL", f"xplane NULL {lx:.17g}",
+                      "yplane 0 NULL", f"yplane NULL {lx:.17g}"]
+    # walls of the grains' own material: E* = E/(2(1 − ν²)), not LAMMPS 2021's E/(2(1 − ν))
+    E, nu = 411e9, 0.28
+    assert _after(walls[0], "hertz")[0] == pytest.approx(4 / 3 * E / (2 * (1 - nu**2)), rel=1e-9)
+    assert _after(walls[0], "mindlin", 3)[2] == pytest.approx(0.3)
+
+
+def test_initial_data_is_the_numba_pour_start(tmp_path):
+    sc = cup_scene(200, seed=4)
+    p = tmp_path / "start.data"
+    p.write_text(initial_data(sc))
+    atoms = read_lammps_atoms(p)
+    sim = _scene_sim(sc, 1e-3, 0.3, 0.0)
+    back = np.argsort(sim.order)  # the engine's sorted grains in the scene's order
+    np.testing.assert_array_equal(atoms["id"], np.arange(1, 201))
+    np.testing.assert_allclose(atoms["x"], sim.x[back], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(atoms["v"], sim.v[back], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(atoms["radius"], sc.radii, rtol=1e-15)
+    assert np.all(atoms["density"] == 19300.0)
+    # the box holds the cup and the whole rain of grains
+    assert atoms["box"][0, 0] < -0.0127 and atoms["box"][2, 1] > atoms["x"][:, 2].max()
+
+
+def test_bad_engine_input():
+    sc = cup_scene(200)
+    with pytest.raises(ValueError, match="pour"):
+        lammps_input(sc, "tap")
+    with pytest.raises(ValueError, match="stiffen"):
+        lammps_input(sc, stiffen=(0.1,))
+    for ranks in (0, 1.5):
+        with pytest.raises(ValueError, match="mpi_ranks"):
+            LammpsEngine(ranks)
+    with pytest.raises(ValueError, match="pour"):  # before anything runs
+        prepare(sc, "tap", engine="lammps", mpi_ranks=2, cache=False)
+    with pytest.raises(ValueError, match="mpi_ranks"):
+        prepare(sc, mpi_ranks=2, cache=False)
+    with pytest.raises(ValueError, match="engine"):
+        prepare(sc, engine="liggghts", cache=False)
+    with pytest.raises(ValueError, match="restitution"):
+        lammps_restitution(0.01)
+
+
+# ------------------------------------------------------------------ a LAMMPS run read back
+@pytest.fixture(scope="module")
+def run300():
+    sc = cup_scene(300)
+    pk = read_lammps_dump(FIXTURE / "atoms.dump", FIXTURE / "contacts.dump", sc)
+    return sc, pk
+
+
+def _dump(name):
+    lines = (FIXTURE / name).read_text().splitlines()
+    head = next(k for k, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")
+                or ln.startswith("ITEM: ENTRIES"))
+    return lines[head].split()[2:], np.loadtxt(lines[head + 1:], ndmin=2)
+
+
+def test_read_back_carries_the_contact_network(run300):
+    sc, pk = run300
+    cols, a = _dump("atoms.dump")
+    _, c = _dump("contacts.dump")
+    r = sc.radii
+    # every pair LAMMPS has in contact (distance < r_i + r_j), and only those
+    i, j = c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1
+    touching = c[:, 2] < r[i] + r[j]
+    assert {(min(p, q), max(p, q)) for p, q in zip(i[touching], j[touching], strict=True)} == set(
+        map(tuple, pk.contacts.pairs.tolist()))
+    # every grain LAMMPS' wall fixes flag as touching (distance ≤ r) is a wall contact
+    for q in range(2):
+        flagged = np.nonzero(a[:, cols.index(f"f_w{q}[1]")] > 0)[0]
+        np.testing.assert_array_equal(np.sort(pk.wall_contacts.particle[pk.wall_contacts.wall == q]),
+                                      flagged)
+    # a Mindlin spring on every contact, stuck ones below Coulomb, springs k_t ξ = −F_t
+    pc = pk.contacts
+    ft = np.linalg.norm(pc.tangential_force, axis=1)
+    assert np.all(ft > 0)
+    assert np.all(ft <= 0.5 * pc.normal_force * (1 + 1e-12))
+    assert np.all(np.abs(np.sum(pc.tangential_force * pc.normals, axis=1)) < 1e-12 * pc.normal_force)
+    s = contact_summary(pk)
+    assert s["pair_contacts"] == len(pc) and s["tangential_nonzero"] == 1.0
+    assert s["contacts_per_grain"] == pytest.approx((2 * len(pc) + len(pk.wall_contacts)) / 300)
+    np.testing.assert_allclose(pk.velocities, a[:, [cols.index(k) for k in ("vx", "vy", "vz")]])
+
+
+def test_read_back_forces_are_lammps_forces(run300):
+    """LAMMPS' own forces against the packing's: its pair normal force is this engine's Hertz
+    force plus the Tsuji damping at the dumped velocities (the same law, to round-off); its
+    wall forces are this engine's (E*, and the cylinder's R* compensated); the net force on
+    each grain off the walls is the packing's plus that damping (tangential signs right)."""
+    sc, pk = run300
+    cols, a = _dump("atoms.dump")
+    _, c = _dump("contacts.dump")
+    m, r, v = pk.masses, pk.radii, pk.velocities
+    w = m * 9.81
+    E, nu = 411e9, 0.28
+    Es = E / (2 * (1 - nu**2))
+    beta = law.damping_from_restitution(0.5)
+    pc = pk.contacts
+    i, j = pc.pairs.T
+    Rs, ms = r[i] * r[j] / (r[i] + r[j]), m[i] * m[j] / (m[i] + m[j])
+    hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
+    vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
+    damp = -beta * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn
+    lam = {(min(p, q), max(p, q)): np.linalg.norm(f) for p, q, f in
+           zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
+    fl = np.array([lam[(p, q)] for p, q in pc.pairs])
+    np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9)  # measured 1e-10
+    np.testing.assert_allclose(pc.normal_force, hertz, rtol=1e-12)
+    wc = pk.wall_contacts
+    for q in range(2):
+        k = cols.index(f"f_w{q}[2]")
+        sel = wc.wall == q
+        fw = np.sum(a[wc.particle[sel], k:k + 3] * wc.normals[sel], axis=1)
+        # measured medians 1.0001 (floor), 1.0003 (side; 1.04 without the compensation)
+        assert np.median(fw / wc.normal_force[sel]) == pytest.approx(1.0, abs=1e-3)
+    # net force: contacts + weight (+ pair damping) = LAMMPS' fx, fy, fz
+    f = a[:, [cols.index(k) for k in ("fx", "fy", "fz")]]
+    net = m[:, None] * np.array([0, 0, -9.81])
+    on_j = (pc.normal_force + damp)[:, None] * pc.normals + pc.tangential_force
+    np.add.at(net, j, on_j)
+    np.add.at(net, i, -on_j)
+    off_walls = np.setdiff1d(np.arange(len(pk)), wc.particle)
+    err = np.linalg.norm(net - f, axis=1)[off_walls] / w[off_walls]
+    assert err.max() < 0.05  # measured 0.023 (sliding contacts capped at μ F_n, not μ(F_n + η v))
+
+
+# ------------------------------------------------------------------ LAMMPS itself (needs lmp)
+def _lammps(tmp_path, body):
+    """Run a small LAMMPS input; return the numbers it prints as ``name value`` lines."""
+    head = ["units si", "atom_style sphere", "atom_modify map array", "boundary f f f",
+            "comm_modify vel yes", "region box block -0.02 0.02 -0.02 0.02 -0.001 0.03 units box",
+            "create_box 1 box"]
+    (tmp_path / "in.test").write_text("\n".join(head + body) + "\n")
+    out = subprocess.run([LMP, "-in", "in.test", "-log", "none", "-echo", "none", "-nocite"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout[-2000:]
+    return {m[0]: float(m[1]) for m in re.findall(r"^RESULT (\S+) (\S+)$", out.stdout, re.M)}
+
+
+def _law_lines(sc):
+    """The engine's last contact law (true stiffness, the scene's restitution) as written."""
+    lines = lammps_input(sc).splitlines()
+    return ["pair_style granular", *(next(ln for ln in reversed(lines) if ln.startswith(key))
+                                     for key in ("timestep", "pair_coeff", "fix w0 ", "fix w1 "))]
+
+
+@needs_lmp
+def test_lammps_meets_the_restitution_asked(tmp_path):
+    """Collisions in LAMMPS with the engine's law: restitution 0.5 on the floor, against the
+    cup's wall and between two grains (LAMMPS' tsuji gives 0.62 for 0.5 asked)."""
+    sc = cup_scene(300)
+    r, R = float(sc.radii[0]), 0.0127
+    law_lines = _law_lines(sc)
+    body = [f"create_atoms 1 single 0 0 {r + 1e-6!r} units box",          # falls on the floor
+            f"create_atoms 1 single {R - r - 1e-6!r} 0 0.01 units box",    # hits the side wall
+            "create_atoms 1 single -0.006 0 0.02 units box",              # a head-on pair
+            f"create_atoms 1 single {-0.006 + 2 * r + 2e-6!r} 0 0.02 units box",
+            f"set type 1 diameter {2 * r!r}", "set type 1 density 19300", *law_lines,
+            "fix integ all nve/sphere",
+            "velocity all set 0 0 0", "set atom 1 vz -0.1", "set atom 2 vx 0.1",
+            "set atom 3 vx 0.05", "set atom 4 vx -0.05", "run 4000",
+            'print "RESULT floor $(vz[1]:%.12g)"', 'print "RESULT side $(vx[2]:%.12g)"',
+            'print "RESULT pair $(vx[4]-vx[3]:%.12g)"']
+    res = _lammps(tmp_path, body)
+    # measured 0.4983 (floor, side) and 0.4968 (pair): the time step's error at 0.15 T_R
+    assert res["floor"] / 0.1 == pytest.approx(0.5, abs=0.01)
+    assert -res["side"] / 0.1 == pytest.approx(0.5, abs=0.01)
+    assert res["pair"] / 0.1 == pytest.approx(0.5, abs=0.01)
+
+
+@needs_lmp
+def test_lammps_static_wall_forces_are_hertz(tmp_path):
+    """A grain at this engine's Hertz overlap under its weight on the floor is balanced in
+    LAMMPS, and one pressed into the cup's wall feels this engine's Hertz force."""
+    sc = cup_scene(300)
+    r, R, m = float(sc.radii[0]), 0.0127, float(sc.grain_mass[0])
+    Esw = float(law.effective_young(411e9, 0.28, 70e9, 0.33))
+    d_floor = (3 * m * 9.81 / (4 * Esw * math.sqrt(r))) ** (2 / 3)
+    d_side = 1e-6
+    body = [f"create_atoms 1 single 0 0 {r - d_floor!r} units box",
+            f"create_atoms 1 single {R - r + d_side!r} 0 0.01 units box",
+            f"set type 1 diameter {2 * r!r}", "set type 1 density 19300", *_law_lines(sc),
+            "fix grav all gravity 9.81 vector 0 0 -1", "fix integ all nve/sphere", "run 0",
+            'print "RESULT fz $(fz[1]:%.15g)"', 'print "RESULT fx $(fx[2]:%.15g)"']
+    res = _lammps(tmp_path, body)
+    assert abs(res["fz"]) < 1e-9 * m * 9.81
+    hertz = 4 / 3 * Esw * math.sqrt(r * d_side) * d_side
+    assert -res["fx"] == pytest.approx(hertz, rel=1e-6)  # R* = r as here, not LAMMPS' 2Rr/(2R − r)
+
+
+@needs_lmp
+def test_end_to_end_run_read_back(tmp_path):
+    """A small box poured in LAMMPS and read back: every grain in contact, the floor carrying
+    the weight less what the side walls hold."""
+    sc = box_scene(40, seed=1)
+    eng = LammpsEngine(1, workdir=tmp_path)
+    info = eng.run(sc, tmp_path, settle_crossings=20, stage_crossings=5, ramp_crossings=5,
+                   final_crossings=20)
+    assert info["version"].startswith(("29 Sep 2021", "2")) and info["stages"][-1]["stage"] == "final"
+    pk = read_lammps_dump(tmp_path / "atoms.dump", tmp_path / "contacts.dump", sc)
+    s = contact_summary(pk)
+    assert len(pk) == 40 and s["grains_without_contact"] == 0
+    wf = pk.wall_forces()
+    weight = pk.total_mass * 9.81
+    assert -(wf["bottom"][2] + wf["side"][2]) == pytest.approx(weight, rel=0.15)  # 8 % measured
