@@ -1,8 +1,9 @@
 """Preparation protocols (paper §`sec:samphand`), scaled in time, and `prepare` with caching.
 
 `prepare(scene, protocol="pour", **schedule)` pours the grains and lets them settle, then
-applies the further protocols named (``"tap"``, ``"vibrate"``, ``"compact"``, or a sequence
-such as ``("vibrate", "tap")``), and returns the static `Packing`. Results are cached by a hash
+applies the further protocols named (``"tap"``, ``"vibrate"``, ``"compact"``, ``"pressure"``
+— the paper's MD preparation, `confine` — or a sequence such as ``("vibrate", "tap")``), and
+returns the static `Packing`. Results are cached by a hash
 of the scene, protocol, schedule and engine version (`simulators.dem.config.cache_dir`).
 
 Time scaling. The paper's schedules last minutes (2 min per vibration step; 1000 stress cycles
@@ -558,8 +559,9 @@ def prepare(scene, protocol="pour", *, engine=None, mpi_ranks=None, cache=True, 
     Parameters
     ----------
     scene : `Scene` from `simulators.dem.cup_scene` / `box_scene`
-    protocol : "pour", "tap", "vibrate", "compact" or a sequence of them (pouring first is
-        implied), e.g. ``("vibrate", "tap")``
+    protocol : "pour", "tap", "vibrate", "compact", "pressure" (`confine`, with
+        ``pressure=`` in Pa) or a sequence of them (pouring first is implied), e.g.
+        ``("vibrate", "tap")``
     engine : "numba" (default, `NumbaEngine`), "lammps" (`simulators.dem.lammps.LammpsEngine`:
         ``mpirun -np mpi_ranks lmp``, protocol "pour") or an `Engine` instance
     mpi_ranks : MPI ranks of engine="lammps" (default 1)
