@@ -18,6 +18,7 @@ machine with more ranks.
 from __future__ import annotations
 
 import hashlib
+import inspect
 import math
 import os
 import re
@@ -580,6 +581,9 @@ class LammpsEngine(P.Engine):
 
         static_kw = {k[len("static_"):]: v for k, v in schedule.items() if k.startswith("static_")}
         run_kw = {k: v for k, v in schedule.items() if not k.startswith("static_")}
+        unknown = set(run_kw) - set(inspect.signature(lammps_input).parameters)
+        if unknown:
+            raise ValueError(f"unknown schedule parameters for the LAMMPS engine {sorted(unknown)}")
         lammps_input(scene, protocol, **run_kw)  # bad input fails before anything runs
         t0 = time.perf_counter()
         if self.workdir is not None:

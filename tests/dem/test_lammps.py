@@ -244,6 +244,8 @@ def test_bad_engine_input():
         prepare(sc, mpi_ranks=2, cache=False)
     with pytest.raises(ValueError, match="engine"):
         prepare(sc, engine="liggghts", cache=False)
+    with pytest.raises(ValueError, match="taps"):
+        prepare(sc, engine="lammps", cache=False, taps=3)
     with pytest.raises(ValueError, match="restitution"):
         lammps_restitution(0.01)
 
