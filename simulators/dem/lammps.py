@@ -296,7 +296,7 @@ class _Script:
             return c
         # the drag F = −γ m v of this engine's global damping; once the grains have landed a
         # Langevin thermostat at zero temperature (no noise), whose ``omega yes`` also drags
-        # the spins (rate 25/3 γ) that ``fix viscous`` leaves free (a grain spinning about
+        # the spins (rate 10/3 γ) that ``fix viscous`` leaves free (a grain spinning about
         # the axis through its two contacts never stops)
         if spins:
             self.add(f"fix drag all langevin 0.0 0.0 {1.0 / drag:.10g} 1 omega yes")
@@ -336,7 +336,7 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     force on the grain) and ``contacts.dump`` (per pair in contact: ids, distance, normal and
     tangential force on the first grain), read back by `read_lammps_dump`.
 
-    Differences that remain with LAMMPS 2021: the drag on the spins is 25/3 times stronger
+    Differences that remain with LAMMPS 2021: the drag on the spins is 10/3 times stronger
     than on translations (``fix langevin ... omega yes``) and the pour's drag is on
     translations only (``fix viscous``); the walls' rolling resistance is SDS
     (`contact_coefficients`); the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is
