@@ -7,16 +7,26 @@ Hertz–Mindlin with history and rotations; 1 000 warm-up steps then the timed s
 for N = 5 000 and half that for N = 20 000, as in ``shared/bench/README.md``).
 Printed: particle-steps per second of each, their ratio, and the physics after the run
 (mean coordination and core packing fraction, as ``in.bench`` reports them) as the check
-that both integrate the same packing. Also, with ``--prep``, the time to prepare the default
-cup scene (coarse grained) from scratch, and its diagnostics.
+that both integrate the same packing; with ``--ranks 2`` also LAMMPS on two MPI ranks
+(``mpirun -np 2 lmp``) beside ours on two numba threads.
 
-Run: ``NUMBA_NUM_THREADS=1 python benchmarks/bench_dem.py [--quick] [--prep] [--sizes 5k 20k]``
+With ``--prep``, the time (wall and CPU) to prepare the default cup scene from scratch by
+``pour`` with this tree, and with ``--prep-old COMMIT`` beside it the same call of the tree at
+that commit (a ``git worktree`` in a temporary directory, run in a subprocess, then removed),
+with the static numbers of each packing (`simulators.dem.static.static_report`).
+
+Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
+``../shared/bench/lammps`` beside the project root; the engine comparison is skipped with the
+reason when they are missing.
+
+Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--prep [--prep-old 88690c9]]``
 (LAMMPS: ``apt-get install -y lammps``; ``lmp`` must be on PATH, else only ours is timed).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
 import re
@@ -29,13 +39,13 @@ from pathlib import Path
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
-BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", HERE.parent.parent / "shared" / "bench" / "lammps"))
-if not BENCH.is_dir():
-    BENCH = Path("/work/shared/bench/lammps")
+ROOT = HERE.parent
+BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
 SIZES = {"5k": ("settled_n5k.data", 7.0e-3), "20k": ("settled_n20k.data", 14.0e-3)}
 E, NU, RHO, MU, E_REST, R = 4.0e11, 0.28, 19300.0, 0.5, 0.5, 1.5e-4
 
@@ -79,15 +89,16 @@ def run_ours(name, nsteps):
             "rebuilds": sim.rebuilds, "load": f"{l0}->{load()}"}
 
 
-def run_lammps(name, nsteps):
+def run_lammps(name, nsteps, ranks=1):
     lmp = shutil.which("lmp") or shutil.which("lmp_serial")
-    if lmp is None:
+    if lmp is None or (ranks > 1 and shutil.which("mpirun") is None):
         return None
     fname, L = SIZES[name]
+    mpi = ["mpirun", "--allow-run-as-root", "-np", str(ranks)] if ranks > 1 else []
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "log.lammps"
         l0 = load()
-        subprocess.run([lmp, "-in", str(BENCH / "in.bench"), "-var", "data", str(BENCH / fname),
+        subprocess.run([*mpi, lmp, "-in", str(BENCH / "in.bench"), "-var", "data", str(BENCH / fname),
                         "-var", "L", f"{L:.1e}", "-var", "nrun", str(nsteps), "-log", str(log),
                         "-screen", "none"], cwd=tmp, check=True,
                        env=dict(os.environ, OMP_NUM_THREADS="1"))
@@ -102,21 +113,56 @@ def run_lammps(name, nsteps):
             "load": f"{l0}->{load()}"}
 
 
-def prep_cup(n):
-    from simulators.dem import cup_scene, prepare
-    from simulators.dem.diagnostics import diagnostics
+PREP_SCRIPT = """
+import json, sys, tempfile, time
+from simulators.dem import cup_scene, prepare
+from simulators.dem.diagnostics import diagnostics
+n = int(sys.argv[1])
+t0 = time.perf_counter()
+c0 = time.process_time()
+pk = prepare(cup_scene(n), "pour", cache=False)
+wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+out = {"wall": wall, "cpu": cpu, "steps": pk.provenance["steps"], "r": float(pk.radii[0]),
+       "diagnostics": diagnostics(pk)}
+pk.save(sys.argv[2])
+print(json.dumps(out, default=float))
+"""
 
-    scene = cup_scene(n)
-    cache = Path(tempfile.mkdtemp(prefix="dem-cache-"))
-    t0 = time.perf_counter()
-    c0 = time.process_time()
-    pk = prepare(scene, "pour", cache=cache)  # cache miss: prepares and stores
-    t1 = time.perf_counter()
-    cpu = time.process_time() - c0
-    prepare(scene, "pour", cache=cache)  # cache hit
-    t2 = time.perf_counter()
-    shutil.rmtree(cache, ignore_errors=True)
-    return t1 - t0, cpu, t2 - t1, diagnostics(pk), pk
+
+def prep_cup(n, src=ROOT):
+    """Prepare the default cup of `n` grains by pour with the tree at `src`, in a subprocess
+    (its own numba cache and compilation, excluded by a first tiny preparation); returns the
+    timings, diagnostics and the static report of the packing."""
+    from simulators.dem.packing import Packing
+    from simulators.dem.static import static_report
+
+    with tempfile.TemporaryDirectory(prefix="dem-prep-") as tmp:
+        env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=tmp)
+        warm = [sys.executable, "-c", PREP_SCRIPT, "30", str(Path(tmp) / "warm.h5")]
+        subprocess.run(warm, cwd=src, env=env, check=True, capture_output=True)  # compile
+        out = subprocess.run([sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / "pk.h5")],
+                             cwd=src, env=env, check=True, capture_output=True, text=True)
+        res = json.loads(out.stdout.strip().splitlines()[-1])
+        pk = Packing.load(Path(tmp) / "pk.h5")
+        res["static"] = static_report(pk)
+        res["velocities"] = pk.velocities is not None
+    return res
+
+
+def old_tree(commit):
+    """A `git worktree` of `commit` in a temporary directory (removed by the caller)."""
+    tmp = Path(tempfile.mkdtemp(prefix="dem-old-"))
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tmp / "src"), commit],
+                   check=True, capture_output=True)
+    return tmp / "src"
+
+
+def print_prep(label, res):
+    st = res["static"]
+    print(f"{label:>10s} {res['wall']:8.1f} {res['cpu']:8.1f} {res['steps']:9d} "
+          f"{st['force']:9.2e} {st['torque']:9.2e} "
+          f"{(format(st['kinetic'], '9.2e') if res['velocities'] else '-'):>9s} "
+          f"{st['lonely_fraction']:8.1e} {str(st['static']):>6s}")
 
 
 def main(argv=None):
@@ -126,7 +172,11 @@ def main(argv=None):
     ap.add_argument("--sizes", nargs="+", default=["5k", "20k"], choices=list(SIZES))
     ap.add_argument("--prep", action="store_true", help="also time the default cup preparation")
     ap.add_argument("--prep-n", type=int, default=5000)
+    ap.add_argument("--prep-old", default=None, metavar="COMMIT",
+                    help="time the same preparation with the tree at COMMIT beside it")
     ap.add_argument("--no-lammps", action="store_true")
+    ap.add_argument("--ranks", nargs="+", type=int, default=[1],
+                    help="LAMMPS MPI ranks to time (ours runs on one core)")
     ap.add_argument("--repeat", type=int, default=1,
                     help="alternate the two engines this many times; report each one's best")
     ap.add_argument("--convergence", nargs="*", type=int, default=None,
@@ -135,37 +185,54 @@ def main(argv=None):
     nsteps = args.steps or (2000 if args.quick else 20000)
     print(f"# DEM benchmark: {nsteps} timed steps, NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']},"
           f" {os.cpu_count()} cores, load average {load()}")
-    print(f"{'engine':8s} {'N':>6s} {'steps':>6s} {'time/s':>8s} {'p-steps/s':>10s} "
-          f"{'Z':>6s} {'phi_core':>8s} {'load':>10s}")
     rows = {}
+    if not (BENCH / "in.bench").is_file():
+        print(f"# engine comparison skipped: no LAMMPS fixtures in {BENCH} (set SHAKER_DAQ_BENCH)")
+        args.sizes = []
+    else:
+        print(f"{'engine':10s} {'N':>6s} {'steps':>6s} {'time/s':>8s} {'p-steps/s':>10s} "
+              f"{'Z':>6s} {'phi_core':>8s} {'load':>10s}")
     for name in args.sizes:
         ns = nsteps if name == "5k" else max(1, nsteps // 2)  # as shared/bench/README.md
-        ours = lam = None
+        ours, lam = None, {k: None for k in args.ranks}
         for _ in range(max(1, args.repeat)):  # alternate: both see the same machine load
             o = run_ours(name, ns)
             ours = o if ours is None or o["rate"] > ours["rate"] else ours
-            if not args.no_lammps:
-                q = run_lammps(name, ns)
-                lam = q if lam is None or (q and q["rate"] > lam["rate"]) else lam
+            for k in ([] if args.no_lammps else args.ranks):
+                q = run_lammps(name, ns, k)
+                lam[k] = q if lam[k] is None or (q and q["rate"] > lam[k]["rate"]) else lam[k]
         rows[name] = (ours, lam)
-        for label, r in (("numba", ours), ("lammps", lam)):
+        for label, r in (("numba", ours), *((f"lammps x{k}", lam[k]) for k in args.ranks)):
             if r is None:
-                why = "skipped" if args.no_lammps else "lmp not found"
-                print(f"{label:8s} {'(' + why + ')':>30s}")
+                why = "skipped" if args.no_lammps else "lmp/mpirun not found"
+                print(f"{label:10s} {'(' + why + ')':>30s}")
                 continue
-            print(f"{label:8s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['rate']:10.3e} "
+            print(f"{label:10s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['rate']:10.3e} "
                   f"{r['z']:6.3f} {r['phi']:8.4f} {r['load']:>10s}")
-        if lam is not None:
-            print(f"{'ratio':8s} {'':6s} {'':6s} {'':8s} {ours['rate'] / lam['rate']:10.2f}x "
-                  f"{ours['z'] - lam['z']:+6.3f} {ours['phi'] - lam['phi']:+8.4f}")
+            if label != "numba":
+                print(f"{'ratio':10s} {'':6s} {'':6s} {'':8s} {ours['rate'] / r['rate']:10.2f}x "
+                      f"{ours['z'] - r['z']:+6.3f} {ours['phi'] - r['phi']:+8.4f}  (numba / {label})")
     if args.prep:
-        dt, cpu, cached, d, pk = prep_cup(args.prep_n)
-        print(f"# default cup scene, {args.prep_n} grains (r = {pk.radii[0] * 1e3:.3f} mm), pour: "
-              f"{dt:.1f} s wall / {cpu:.1f} s CPU from scratch ({pk.provenance['steps']} steps), "
-              f"{cached:.2f} s cached (load {load()})")
+        print(f"# default cup scene, {args.prep_n} grains, pour, from scratch (load {load()}); "
+              f"static numbers of each packing (static_report; '-' = no velocities stored)")
+        print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
+              f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
+        new = prep_cup(args.prep_n)
+        print_prep("this", new)
+        if args.prep_old:
+            src = old_tree(args.prep_old)
+            try:
+                old = prep_cup(args.prep_n, src)
+            finally:
+                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(src)],
+                               capture_output=True)
+                shutil.rmtree(src.parent, ignore_errors=True)
+            print_prep(args.prep_old[:10], old)
+            print(f"{'speed-up':>10s} {old['wall'] / new['wall']:7.2f}x {old['cpu'] / new['cpu']:7.2f}x"
+                  f" (wall, CPU: {args.prep_old[:10]} / this)")
         for k in ("packing_fraction", "coordination", "rattler_fraction", "side_share",
                   "force_balance"):
-            print(f"#   {k:18s} {d[k]:.4f}")
+            print(f"#   {k:18s} {new['diagnostics'][k]:.4f}")
     if args.convergence is not None:
         from simulators.dem import cup_scene, prepare
         from simulators.dem.diagnostics import diagnostics

@@ -123,6 +123,7 @@ class Simulation:
         self.f = np.zeros((n, 3))
         self.t = np.zeros((n, 3))
         self.fout = np.zeros((n, 6))
+        self.fire = None  # FIRE state (`start_fire`), None: plain velocity Verlet
         self.diag = np.zeros(8)
         self.time = 0.0
         self.steps = 0
@@ -360,7 +361,7 @@ class Simulation:
                 self.inv_i, self.x0, self.off, self.nbr, self.hist, self.wtype, self.wpt,
                 self.wnrm, self.wrad, self.wbody, self.whist, self.boff, self.bvel, self.bkind,
                 self.bmass, self.bfext, self.bdamp, series, P, first, self.wf_now, self.wf_sum,
-                self.diag, 0, self.fout)
+                self.diag, 0, self.fout, self._fire_state())
             self._first_kick = False
             self.wf_count += ns
             self.rebuilds += nreb
@@ -388,6 +389,26 @@ class Simulation:
         self.run(nsteps)
         return _time.perf_counter() - t0
 
+    def start_fire(self, max_step=2.0):
+        """Switch `run` to FIRE minimisation (`kernels.run_steps`), starting at the current
+        timestep and growing up to `max_step` × it; `stop_fire` returns to dynamics."""
+        k = self._kernels()
+        self.fire = np.zeros(k.FIRE_LEN)
+        self.fire[0] = 1.0
+        self.fire[1] = k.FIRE_ALPHA
+        self.fire[3] = self.dt
+        self.fire[4] = max_step * self.dt
+
+    def stop_fire(self):
+        self.fire = None
+        self.v[:] = 0.0
+        self.w[:] = 0.0
+
+    def _fire_state(self):
+        if self.fire is None:
+            return np.zeros(self._kernels().FIRE_LEN)
+        return self.fire
+
     def _still_sweep(self, du=None, dth=None):
         """One kernel sweep with nothing integrated (inverse masses zero, no damping): the
         contact forces of the current state, or — given displacements `du` (n, 3) and
@@ -407,7 +428,7 @@ class Simulation:
             self.off, self.nbr, self.hist, self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
             self.whist, self.boff, self.bvel, bkind, self.bmass, self.bfext, self.bdamp,
             np.zeros((1, len(self.bodies), 6)), P, self.dt, self.wf_now, self.wf_sum,
-            self.diag, 0, self.fout)
+            self.diag, 0, self.fout, np.zeros(k.FIRE_LEN))
         self.rebuilds += nreb
         self.v[:] = 0.0
         self.w[:] = 0.0

@@ -32,6 +32,10 @@ from numba import njit
 
 from simulators.dem import config as C
 
+# FIRE (run_steps): steps of positive power before the step grows, growth, cut, mixing
+FIRE_NMIN, FIRE_INC, FIRE_DEC, FIRE_ALPHA, FIRE_FALPHA, FIRE_DTMIN = 5, 1.1, 0.5, 0.1, 0.99, 0.02
+FIRE_LEN = 8
+
 _JIT = {"cache": True, "fastmath": True, "error_model": "numpy", "boundscheck": False}
 
 
@@ -241,7 +245,7 @@ def _mindlin_coulomb(h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, kt, etat, fcrit)
 @njit(**_JIT)
 def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0, fout):
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire):
     """Advance `nsteps` velocity-Verlet steps (forces, walls and integration fused).
 
     Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
@@ -249,6 +253,15 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
     the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
     (n, 6) the force and torque on each grain at the last step (drag included).
+
+    ``fire`` (len ``FIRE_LEN``): with ``fire[0]`` = 1 the steps are FIRE's (Bitzek et al.,
+    PRL 97, 170201 (2006); the leapfrog form of Guénolé et al. 2020): after each kick the
+    velocities are mixed towards the forces, v ← (1 − α) v + α |v|/|F| F (translations and
+    rotations each with their own norms, those of the previous step), the step grows by
+    ``FIRE_INC`` up to ``fire[4]`` after ``FIRE_NMIN`` steps of positive power P = F·v + T·ω,
+    and a step with P ≤ 0 halves the step, backs the positions up by half a step and stops
+    every grain. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
+    step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops.
     """
     n = x.shape[0]
     nw = wtype.shape[0]
@@ -276,7 +289,19 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     rebuilds = 0
     kick = first_kick
     nser = series.shape[0]
+    fon = fire[0] != 0.0
+    if fon:
+        dt = fire[3]
+        kick = dt
+    alpha = fire[1]
+    cv = fire[5]
+    cw = fire[6]
     for step in range(nsteps):
+        pw = 0.0
+        sv = 0.0
+        sf = 0.0
+        sw = 0.0
+        st = 0.0
         last = step == nsteps - 1
         for q in range(nw):
             wf_now[q, 0] = 0.0
@@ -528,12 +553,28 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             vi0 += kick * fx * im
             vi1 += kick * fy * im
             vi2 += kick * fz * im
+            wi0 += kick * tx * ii
+            wi1 += kick * ty * ii
+            wi2 += kick * tz * ii
+            if fon:
+                pw += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
+                sv += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
+                sf += fx * fx + fy * fy + fz * fz
+                sw += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
+                st += tx * tx + ty * ty + tz * tz
+                a1 = 1.0 - alpha
+                vi0 = a1 * vi0 + alpha * cv * fx
+                vi1 = a1 * vi1 + alpha * cv * fy
+                vi2 = a1 * vi2 + alpha * cv * fz
+                wi0 = a1 * wi0 + alpha * cw * tx
+                wi1 = a1 * wi1 + alpha * cw * ty
+                wi2 = a1 * wi2 + alpha * cw * tz
             v[i, 0] = vi0
             v[i, 1] = vi1
             v[i, 2] = vi2
-            w[i, 0] = wi0 + kick * tx * ii
-            w[i, 1] = wi1 + kick * ty * ii
-            w[i, 2] = wi2 + kick * tz * ii
+            w[i, 0] = wi0
+            w[i, 1] = wi1
+            w[i, 2] = wi2
             xi0 += dt * vi0
             xi1 += dt * vi1
             xi2 += dt * vi2
@@ -573,6 +614,26 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 fb -= bdamp[b] * bvel[b, 2]
                 bvel[b, 2] += kick * fb / bmass[b]
                 boff[b, 2] += dt * bvel[b, 2]
+        if fon:
+            cv = math.sqrt(sv / sf) if sf > 0.0 else 0.0
+            cw = math.sqrt(sw / st) if st > 0.0 else 0.0
+            if pw > 0.0:
+                fire[2] += 1.0
+                if fire[2] > FIRE_NMIN:
+                    dt = min(dt * FIRE_INC, fire[4])
+                    alpha *= FIRE_FALPHA
+            else:
+                for i in range(n):
+                    for c in range(3):
+                        x[i, c] -= 0.5 * dt * v[i, c]
+                        v[i, c] = 0.0
+                        w[i, c] = 0.0
+                fire[2] = 0.0
+                fire[7] += 1.0
+                dt = max(dt * FIRE_DEC, FIRE_DTMIN * fire[4])
+                alpha = FIRE_ALPHA
+                cv = 0.0
+                cw = 0.0
         kick = dt
         if last:
             diag[0] = ke
@@ -594,4 +655,9 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 x0[i, 1] = x[i, 1]
                 x0[i, 2] = x[i, 2]
             rebuilds += 1
+    if fon:
+        fire[1] = alpha
+        fire[3] = dt
+        fire[5] = cv
+        fire[6] = cw
     return off, nbr, hist, rebuilds

@@ -40,8 +40,9 @@ from simulators.dem.detect import plane
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
+from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-1"
+ENGINE_VERSION = "numba-2"  # 2: packings taken to the static criterion
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
@@ -144,22 +145,21 @@ def settle(sim, scene, *, settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, ma
             "kinetic_energy_ratio": float(last[1]), "unbalanced_force_ratio": float(last[2])}
 
 
-def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=40,
-          stage_crossings=25, final_crossings=120, ramp_drag=3.0, settle_drag=0.5, final_drag=0.0,
-          spin_drag=1.0,
-          prep_restitution=0.3, restitution=None, settle_ke=C.SETTLE_KE,
+def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=10,
+          stage_crossings=25, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
+          static_crossings=40, static_tol=0.1 * C.STATIC_FORCE, settle_ke=C.SETTLE_KE,
           settle_force=C.SETTLE_FORCE, progress=None):
-    """Re-equilibrate at the true stiffness.
+    """Re-equilibrate at the true stiffness and take the packing to rest (`simulators.dem.static`).
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
     frictional walls that expansion reverses the wall friction or wedges the packing. So: reduce
     gravity to `low_gravity` × g and make the walls frictionless, stiffen step by step
-    (`stiffen`) settling at each, restore the wall friction (springs from zero), ramp gravity
-    back to g over `ramp_crossings` sound-crossing times with a drag `ramp_drag`/crossing
-    time (the column compresses monotonically, as when it was filled, mobilising the wall
-    friction: the Janssen effect), settle with the scene's own contact damping and a drag
-    `settle_drag`/crossing time, then with no drag on translations (`final_drag`) and a drag
-    `spin_drag`/crossing time on rotations only, until static.
+    (`stiffen`, the Mindlin springs rescaled so that tangential forces are continuous)
+    settling at each, restore the wall friction (springs from zero), ramp gravity back to g
+    over `ramp_crossings` sound-crossing times with a drag `ramp_drag`/crossing time (the
+    column compresses monotonically, as when it was filled, mobilising the wall friction: the
+    Janssen effect), then minimise with FIRE and Newton (`settle_static`, at most
+    `static_crossings` crossing times of FIRE steps) to `static_tol` × each grain's weight.
     """
     info = []
     g0 = sim.gravity.copy()
@@ -183,18 +183,12 @@ def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_cross
     for k in range(1, nramp + 1):
         sim.gravity = g0 * (low_gravity + (1 - low_gravity) * k / nramp)
         sim.run(ns, progress=progress)
+    info.append({"ramp_steps": nramp * ns})
     sim.gravity = g0.copy()
     e = scene.damping.get("restitution", C.RESTITUTION) if restitution is None else restitution
-    _set_damping(sim, e, settle_drag / tc)
-    info.append(settle(sim, scene, settle_ke=settle_ke, settle_force=settle_force,
-                       max_time=final_crossings * tc, progress=progress))
-    # then without the drag on translations (it would carry weight while anything creeps);
-    # spins about the contact normals (and a rattler's) are undamped for point contacts, so a
-    # drag on ω alone stays on: it stops them without touching the static balance of forces
-    _set_damping(sim, e, final_drag / tc)
-    sim.rotational_damping = spin_drag / tc
-    info.append(settle(sim, scene, settle_ke=settle_ke, settle_force=settle_force,
-                       max_time=final_crossings * tc / 2, progress=progress))
+    _set_damping(sim, e, 0.0)
+    info.append(settle_static(sim, tol=static_tol, max_steps=_steps(sim, static_crossings * tc),
+                              progress=progress))
     return info
 
 
@@ -518,10 +512,9 @@ class NumbaEngine(Engine):
         elapsed = time.perf_counter() - t0
         prov = {"engine": self.name, "engine_version": ENGINE_VERSION, "protocol": list(protocol),
                 "seed": scene.seed, "parameters": {"scene": scene.params(), "schedule": schedule},
-                "log": log, "steps": sim.steps, "elapsed_s": elapsed,
-                "settled": bool(log["relax"][-1]["settled"]) if "relax" in log else None}
+                "log": log, "steps": sim.steps, "elapsed_s": elapsed}
         geo = {k: v for k, v in scene.geometry.items()}
-        return sim.to_packing(geometry=geo, provenance=prov)
+        return finish(sim, geo, prov, log.get("relax", [{}])[-1])
 
 
 ENGINES = {"numba": NumbaEngine}

@@ -36,7 +36,6 @@ It raises `NotStaticError` naming the number that missed.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -44,7 +43,6 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from simulators.dem import config as C
-from simulators.dem import contact_law as law
 from simulators.dem.engine import Simulation
 from simulators.dem.response import LinearResponse, ResponseParams, _single_thread_blas
 
@@ -220,44 +218,77 @@ def _newton(sim, tol, max_iter, info, verbose=False):
     return res, touch
 
 
-def settle_static(sim, *, crossing_time, restitution=C.RESTITUTION, tol=0.1 * C.STATIC_FORCE,
-                  newton_start=3e-3, max_crossings=400, max_newton=40, rounds=4, progress=None,
-                  verbose=False):
+def _loads_residual(sim, w):
+    """Largest |F|/(m g), |T|/(m g r) of the last step (the kernel's `fout`)."""
+    rf = np.linalg.norm(sim.fout[:, :3], axis=1) / w
+    rt = np.linalg.norm(sim.fout[:, 3:], axis=1) / (w * sim.r)
+    return float(max(rf.max(), rt.max()))
+
+
+def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, log=None):
+    """FIRE on the running simulation until the largest residual force and torque are below
+    `tol` × weight with every grain touching something, or `max_steps`. Returns (steps, residual)."""
+    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
+    sim.start_fire(max_step)
+    done = 0
+    res = np.inf
+    while done < max_steps:
+        done += sim.run(min(chunk, max_steps - done), progress=progress)
+        res = _loads_residual(sim, w)
+        if log is not None:
+            log.append((sim.steps, res, sim.grains_without_contact))
+        if res < tol and sim.grains_without_contact == 0:
+            break
+    stops = int(sim.fire[7])
+    sim.stop_fire()
+    return done, res, stops
+
+
+def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-2,
+                  max_newton=30, rounds=3, max_step=2.0, progress=None, verbose=False):
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
-    Damped run (contact restitution `restitution`, drag 1/`crossing_time`) until every grain
-    touches something and the imbalance is below `newton_start` × weight (or
-    `max_crossings` crossing times), then Newton to `tol` × weight (module docstring). Returns
-    the log: steps, Newton iterations and factorisations, the residual reached, seconds.
+    FIRE (rolling resistance off) until the residual is below `tol` × weight, or Newton from
+    where FIRE stalls once below `newton_start` (module docstring); at most `rounds` rounds.
+    Returns the log: steps, FIRE stops, Newton iterations and factorisations, the residual
+    reached, seconds.
     """
     t0 = time.perf_counter()
-    info = {"steps": 0, "newton_iterations": 0, "factorisations": 0, "rounds": 0}
-    g = float(np.linalg.norm(sim.gravity)) or 9.81
-    w = sim.m * g
-    chunk = max(50, int(math.ceil(0.5 * crossing_time / sim.dt)))
+    info = {"steps": 0, "fire_stops": 0, "newton_iterations": 0, "factorisations": 0,
+            "rounds": 0}
+    # rolling resistance is a damper in the engine (viscous below ω_c), not a static torque,
+    # and the linear response has none: the static state is the one the springs balance
+    rolling = (sim.material.get("rolling_friction"), sim.wall_material.get("rolling_friction"))
+    sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
     res = np.inf
     for _ in range(rounds):
         info["rounds"] += 1
-        sim.beta = sim.beta_w = law.damping_from_restitution(restitution)
-        sim.global_damping = 1.0 / crossing_time
-        sim.rotational_damping = None
-
-        def calm(s):
-            if s.grains_without_contact:
-                return False
-            return float(np.max(np.linalg.norm(s.fout[:, :3], axis=1) / w)) < newton_start
-
-        nmax = int(math.ceil(max_crossings * crossing_time / sim.dt))
-        info["steps"] += sim.run(nmax, chunk=chunk, callback=calm, progress=progress)
-        res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
+        steps, res, stops = fire_relax(sim, tol=tol, max_steps=max_steps, max_step=max_step,
+                                       progress=progress)
+        info["steps"] += steps
+        info["fire_stops"] += stops
+        F, T = sim.static_forces()
+        pk, touch = _touching(sim)
+        res = _residual(sim, F, T, touch)
+        if verbose:
+            print(f"  FIRE: {steps} steps, residual {res:.3e}, {int((~touch).sum())} without contact")
         if res <= tol and touch.all():
             break
+        if res < newton_start and touch.all():
+            res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
+            if res <= tol and touch.all():
+                break
+    for mat, val in zip((sim.material, sim.wall_material), rolling, strict=True):
+        if val is None:
+            mat.pop("rolling_friction", None)
+        else:
+            mat["rolling_friction"] = val
     info["residual"] = res
     info["seconds"] = time.perf_counter() - t0
     return info
 
 
-def make_static(packing, *, tol=0.1 * C.STATIC_FORCE, restitution=None, crossing_time=None,
+def make_static(packing, *, tol=0.1 * C.STATIC_FORCE, restitution=None, strict=None,
                 progress=None, verbose=False, **kw):
     """`packing` (true stiffness, nearly settled) taken to the static criterion.
 
@@ -265,10 +296,10 @@ def make_static(packing, *, tol=0.1 * C.STATIC_FORCE, restitution=None, crossing
     ----------
     packing : Packing with ``geometry["walls"]`` (from `prepare`, or read from LAMMPS)
     tol : residual force aimed at (× weight; the criterion is ``STATIC_FORCE``)
-    restitution : contact restitution of the damped run (default the scene's or 0.5)
-    crossing_time : the damped run's time unit (s); default the time sound takes to cross the
-        fill's height at the packing's mean overlap stress
-    **kw : passed to `settle_static` (``newton_start``, ``max_crossings``, ...)
+    restitution : contact restitution during the minimisation (default 0.5)
+    strict : raise `NotStaticError` when the criterion is missed (default
+        `config.REQUIRE_STATIC`); else the report says so
+    **kw : passed to `settle_static` (``max_steps``, ``newton_start``, ``max_step``, ...)
 
     Returns a new Packing at rest, its provenance extended by ``static`` (`static_report`) and
     ``make_static`` (the solver's log). Raises `NotStaticError` naming the number that missed.
@@ -277,32 +308,20 @@ def make_static(packing, *, tol=0.1 * C.STATIC_FORCE, restitution=None, crossing
         raise ValueError("`packing.geometry` has no 'walls'")
     e = restitution if restitution is not None else C.RESTITUTION
     sim = Simulation.from_packing(packing, damping={"restitution": e})
-    tc = crossing_time if crossing_time is not None else _crossing_time(packing)
-    log = settle_static(sim, crossing_time=tc, restitution=e, tol=tol, progress=progress,
-                        verbose=verbose, **kw)
+    log = settle_static(sim, tol=tol, progress=progress, verbose=verbose, **kw)
     geo = {k: v for k, v in packing.geometry.items() if k != "walls"}
-    return finish(sim, geo, dict(packing.provenance), log)
+    return finish(sim, geo, dict(packing.provenance), log, strict=strict)
 
 
-def finish(sim, geometry, provenance, log):
-    """The simulation's state as a Packing carrying its static report; raises if not static."""
+def finish(sim, geometry, provenance, log, strict=None):
+    """The simulation's state as a Packing carrying its static report (``provenance["static"]``)
+    and the solver's log; raises `NotStaticError` if not static and `strict` (default
+    `config.REQUIRE_STATIC`)."""
     pk = sim.to_packing(geometry=geometry, provenance=provenance)
     rep = static_report(pk)
     pk.provenance["static"] = rep
     pk.provenance["make_static"] = log
-    if not rep["static"]:
+    strict = C.REQUIRE_STATIC if strict is None else strict
+    if strict and not rep["static"]:
         raise NotStaticError(f"the packing is not static: {_describe(rep)}", rep)
     return pk
-
-
-def _crossing_time(packing):
-    """Time for sound to cross the packing's height, from its median contact overlap."""
-    x, r = packing.positions, packing.radii
-    h = float(np.ptp(x[:, 2]) + 2 * r.mean())
-    E, nu = packing.material["young"], packing.material["poisson"]
-    Es = float(law.effective_young(E, nu, E, nu))
-    ov = packing.contacts.overlaps
-    dl = float(np.median(ov)) if len(ov) else 1e-6 * r.mean()
-    k = 2 * Es * math.sqrt(0.5 * r.mean() * dl)          # Hertz tangent stiffness
-    c = math.sqrt(k / float(np.mean(packing.masses))) * 2 * r.mean()
-    return h / c

@@ -1,0 +1,82 @@
+"""The static criterion (`simulators.dem.static`) on packings whose statics is known by hand.
+
+Expected numbers are textbook ones, written out here: the Hertz overlap of a sphere of weight
+m g on a plane, δ = (3 m g / (4 E* √r))^(2/3) with 1/E* = (1 − ν₁²)/E₁ + (1 − ν₂²)/E₂; a
+grain without a contact has a net force equal to its weight; a Mindlin spring stretched by a
+tangential slip s carries k_t s, k_t = 8 G* √(R* δ), 1/G* = (2 − ν₁)/G₁ + (2 − ν₂)/G₂.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from simulators.dem.detect import box_walls
+from simulators.dem.engine import Simulation
+from simulators.dem.response import linear_response
+from simulators.dem.static import NotStaticError, make_static, static_report
+
+E, NU, RHO, R = 4.11e9, 0.28, 19300.0, 1e-3
+WALL = {"young": 7e9, "poisson": 0.33, "friction": 0.5}
+MAT = {"young": E, "poisson": NU, "density": RHO, "friction": 0.5}
+M = RHO * 4 / 3 * math.pi * R**3
+E_W = 1 / ((1 - NU**2) / E + (1 - WALL["poisson"] ** 2) / WALL["young"])
+DELTA = (3 * M * 9.81 / (4 * E_W * math.sqrt(R))) ** (2 / 3)
+
+
+def _floor_grains(heights):
+    """Grains 3 radii apart on the floor of a 12 × 3 mm box, centres at `heights`."""
+    x = np.array([[1.5e-3 + 3e-3 * k, 1.5e-3, h] for k, h in enumerate(heights)])
+    sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False)
+    return sim.to_packing(geometry={"kind": "box", "lx": 12e-3, "ly": 3e-3})
+
+
+def test_report_of_grains_at_the_hertz_overlap():
+    pk = _floor_grains([R - DELTA] * 3)
+    rep = static_report(pk)
+    assert rep["force"] < 1e-9 and rep["torque"] < 1e-9
+    assert rep["static"] and rep["lonely"] == 0 and rep["kinetic"] == 0.0
+
+
+def test_report_names_a_grain_without_contact():
+    pk = _floor_grains([R - DELTA, R - DELTA, 3 * R])
+    rep = static_report(pk)
+    assert rep["lonely"] == 1
+    assert rep["lonely_fraction"] == pytest.approx(1 / 3, rel=1e-12)
+    assert rep["force"] == pytest.approx(1.0, rel=1e-12)      # its net force is its weight
+    assert set(rep["missed"]) == {"force", "lonely_fraction"} and not rep["static"]
+
+
+def test_make_static_settles_grains_onto_the_floor():
+    """Off-balance grains and one in the air end at the Hertz overlap, M̃(1 Hz) = M₀."""
+    pk = _floor_grains([R - 3 * DELTA, R - 0.2 * DELTA, 1.3 * R])
+    st = make_static(pk, strict=True)
+    rep = st.provenance["static"]
+    assert rep["static"] and rep["force"] <= 1e-5
+    ov = st.wall_contacts.overlaps
+    assert len(ov) == 3 and np.all(np.abs(ov / DELTA - 1) < 1e-4)   # δ ∝ F^(2/3): 1e-5 → 7e-6
+    m1 = linear_response(st).direct([2 * math.pi * 1.0])["total"][0]
+    assert abs(m1 / st.total_mass - 1) < 1e-6
+
+
+def test_make_static_raises_naming_the_number():
+    pk = _floor_grains([R - DELTA, R - DELTA, 2 * R])
+    with pytest.raises(NotStaticError, match="force"):
+        make_static(pk, strict=True, max_steps=10, rounds=1)
+
+
+def test_displace_advances_the_mindlin_spring_by_the_slip():
+    """A grain on the floor slid by s: the wall's tangential force is −k_t s (Mindlin)."""
+    pk = _floor_grains([R - DELTA])
+    sim = Simulation.from_packing(pk)
+    s = 1e-3 * DELTA
+    du = np.array([[s, 0.0, 0.0]])
+    F, T = sim.displace(du, np.zeros((1, 3)))
+    G = E / (2 * (1 + NU))
+    G_w = WALL["young"] / (2 * (1 + WALL["poisson"]))
+    G_star = 1 / ((2 - NU) / G + (2 - WALL["poisson"]) / G_w)
+    kt = 8 * G_star * math.sqrt(R * DELTA)
+    assert F[0, 0] == pytest.approx(-kt * s, rel=1e-6)
+    assert F[0, 2] == pytest.approx(0.0, abs=1e-9 * M * 9.81)
+    # its torque about the centre, applied r − δ/2 below it: (−a ẑ) × (−k_t s x̂) = a k_t s ŷ
+    assert T[0, 1] == pytest.approx((R - DELTA / 2) * kt * s, rel=1e-6)
