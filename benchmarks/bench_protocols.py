@@ -100,7 +100,7 @@ def run_filling(n, seed, protocol, schedule, cache):
            "f_g": main_resonance(F_GRID, m), "m_low": float(low[1].real / M0),
            "m_1hz": float(low[0].real / M0), "phi": d["packing_fraction"],
            "coordination": d["coordination"], "side_share": d["side_share"],
-           "settled": pk.provenance.get("settled"), "prep_wall_s": prep[0], "prep_cpu_s": prep[1],
+           "static": pk.provenance.get("static", {}).get("static"), "prep_wall_s": prep[0], "prep_cpu_s": prep[1],
            "f": F_GRID.tolist(), "m_re": (m.real / M0).tolist(), "m_im": (m.imag / M0).tolist()}
     if protocol == "pressure":
         lg = pk.provenance["log"]["pressure"]
@@ -137,10 +137,16 @@ def run(args):
     todo = jobs(args)
     for k, (label, proto, sched, seed) in enumerate(todo):
         path = out / f"{label}-n{args.n}-s{seed}.json"
-        if path.is_file():
+        if path.is_file() or path.with_suffix(".failed").is_file():
             continue
         t0 = time.perf_counter()
-        row = run_filling(args.n, seed, proto, sched, cache)
+        try:
+            row = run_filling(args.n, seed, proto, sched, cache)
+        except Exception as exc:        # a packing that missed the static criterion, say
+            (out / f"{label}-n{args.n}-s{seed}.failed").write_text(f"{type(exc).__name__}: {exc}")
+            print(f"[{k + 1}/{len(todo)}] {label} seed {seed}: FAILED {type(exc).__name__}: {exc}",
+                  flush=True)
+            continue
         row["label"] = label
         path.write_text(json.dumps(row))
         print(f"[{k + 1}/{len(todo)}] {label} seed {seed}: f_g = {row['f_g']:.0f} Hz, "
@@ -250,6 +256,8 @@ def report(args):
             print(f"pressure seed {r['seed']}: target {p['pressure_target']:.0f} Pa, reached "
                   f"{p['pressure']:.0f} Pa ({100 * (p['pressure'] / p['pressure_target'] - 1):+.2f}"
                   f" %), spread {p['pressure_spread']:.0f} Pa")
+    for p in sorted(Path(args.out).glob(f"*-n{args.n}-s*.failed")):
+        print(f"failed: {p.stem}: {p.read_text()}")
     cpu = sum(r["prep_cpu_s"] for r in rows)
     print(f"\n{len(rows)} fillings, preparation CPU {cpu / 60:.0f} min in all")
     if args.png:
