@@ -162,8 +162,8 @@ def load(out, n):
 
 def table(stats, labels):
     lines = ["| protocol (paper) | fillings | f_g (Hz) | spread of f_g | curve spread | "
-             "M̃(100 Hz)/M₀ | φ | Z | side share |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "M̃(100 Hz)/M₀ | φ | Z | side share | rival peak > 0.9 |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name in labels:
         if name not in stats:
             continue
@@ -172,7 +172,8 @@ def table(stats, labels):
             f"| {name} ({PAPER.get(name, '')}) | {s['n']} | {s['f_g']:.0f} ± {s['f_g_std']:.0f} "
             f"| {100 * s['f_g_rel']:.1f} % | {100 * s.get('curve_spread', np.nan):.1f} % "
             f"| {s['m_low']:.4f} ± {s['m_low_std']:.4f} | {s['phi']:.4f} ± {s['phi_std']:.4f} "
-            f"| {s['coordination']:.2f} | {s['side_share']:.2f} ± {s['side_share_std']:.2f} |")
+            f"| {s['coordination']:.2f} | {s['side_share']:.2f} ± {s['side_share_std']:.2f} "
+            f"| {s['ambiguous']}/{s['n']} |")
     return "\n".join(lines)
 
 
@@ -184,7 +185,7 @@ def figure(rows, stats, path):
 
     names = [p for p in STUDY if p in stats]
     fig = plt.figure(figsize=(11, 1.9 * max(len(names), 3) + 0.6))
-    gs = fig.add_gridspec(len(names), 2, width_ratios=(1.5, 1), hspace=0.15, wspace=0.28)
+    gs = fig.add_gridspec(len(names), 2, width_ratios=(1.5, 1), hspace=0.35, wspace=0.28)
     colours = dict(zip(STUDY, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
     for k, name in enumerate(names):
         ax = fig.add_subplot(gs[k, 0])
@@ -201,6 +202,7 @@ def figure(rows, stats, path):
     ax.set_xlabel("frequency (kHz)")
     half = max(len(names) // 2, 1)
     ax1 = fig.add_subplot(gs[:half, 1])
+    ax1.set_xlim(-0.5, len(names) - 0.5)
     for k, name in enumerate(names):
         fg = [r["f_g"] for r in rows if r["label"] == name]
         ax1.plot(np.full(len(fg), k) + np.linspace(-0.12, 0.12, len(fg)), fg, "o", ms=4,

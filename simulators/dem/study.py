@@ -18,6 +18,17 @@ def main_resonance(f, m):
     return float(f[k])
 
 
+def rival_peak(f, m, separation=0.15):
+    """Height of the highest local maximum of |M̃| at least `separation` (relative) away
+    from the main one, over the main one's height: near 1 the main resonance is ambiguous
+    (a few discrete modes of similar weight, as in small packings)."""
+    a = np.abs(m)
+    k = int(np.argmax(a))
+    loc = np.flatnonzero((a[1:-1] >= a[:-2]) & (a[1:-1] >= a[2:])) + 1
+    far = loc[np.abs(np.log(f[loc] / f[k])) > np.log1p(separation)]
+    return float(a[far].max() / a[k]) if len(far) else 0.0
+
+
 def curve_spread(f, curves, fg):
     """Median over 0.5–1.5 f_g of std/mean of |M̃| across fillings (their reproducibility)."""
     a = np.abs(np.asarray(curves))
@@ -34,6 +45,9 @@ def summarise(rows):
         s = {"n": len(rs), "f_g": float(fg.mean()),
              "f_g_std": float(fg.std(ddof=1)) if len(rs) > 1 else float("nan")}
         s["f_g_rel"] = s["f_g_std"] / s["f_g"]
+        rival = [rival_peak(np.asarray(r["f"]), np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"]))
+                 for r in rs]
+        s["ambiguous"] = int(np.sum(np.asarray(rival) > 0.9))
         for key in ("m_low", "m_1hz", "phi", "coordination", "side_share"):
             v = np.array([r[key] for r in rs])
             s[key] = float(v.mean())

@@ -11,7 +11,7 @@ from simulators.dem import protocols as P
 from simulators.dem.detect import plane
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
-from simulators.dem.study import curve_spread, difference, main_resonance, summarise
+from simulators.dem.study import curve_spread, difference, main_resonance, rival_peak, summarise
 
 TUNGSTEN = {"young": 411e9, "poisson": 0.28, "density": 19300.0, "friction": 0.0}
 
@@ -113,3 +113,15 @@ def test_spread_between_fillings():
     assert s["b"]["f_g_std"] == 0 and s["a"]["curve_spread"] == 0
     d, err = difference(s, "a", "b")
     assert d == pytest.approx(200) and err == pytest.approx(100 / math.sqrt(3))
+
+
+def test_rival_peak():
+    """Two narrow resonances (Q = 50) of heights 1 and 0.8 at 1 and 2 kHz: the rival is 0.8;
+    one alone has none."""
+    f = np.geomspace(300, 6000, 4000)
+
+    def peak(f0, h):
+        return h / (1 - (f / f0) ** 2 - 1j * f / (50 * f0)) / 50
+
+    assert rival_peak(f, peak(1000, 1.0) + peak(2000, 0.8)) == pytest.approx(0.8, abs=0.01)
+    assert rival_peak(f, peak(1000, 1.0)) == 0.0
