@@ -113,14 +113,15 @@ def jobs(args):
     """(label, protocol, schedule, seed) of every filling asked for."""
     out = []
     seeds = np.roll(np.arange(args.seeds), -args.start_seed).tolist()
-    for proto in args.only or STUDY:
-        for seed in seeds:
-            out.append((proto, proto, {}, seed))
-    if args.convergence:
+    if not args.convergence_only:
+        for proto in args.only or STUDY:
+            for seed in seeds:
+                out.append((proto, proto, {}, seed))
+    if args.convergence or args.convergence_only:
         for proto, counts in CYCLES.items():
             if args.only and proto not in args.only:
                 continue
-            for c in counts:
+            for c in args.cycles or counts:
                 if c == default_cycles(proto):
                     continue        # the main table's fillings
                 for seed in np.roll(np.arange(args.convergence_seeds), -args.start_seed).tolist():
@@ -276,6 +277,8 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=5, help="fillings per protocol")
     ap.add_argument("--only", nargs="*", choices=STUDY, help="protocols to run")
     ap.add_argument("--convergence", action="store_true", help="also the cycle-count study")
+    ap.add_argument("--convergence-only", action="store_true", help="only the cycle-count study")
+    ap.add_argument("--cycles", type=int, nargs="*", help="cycle counts (default CYCLES)")
     ap.add_argument("--convergence-seeds", type=int, default=3)
     ap.add_argument("--start-seed", type=int, default=0,
                     help="begin with this seed (workers side by side then pour different seeds)")
