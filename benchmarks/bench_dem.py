@@ -129,7 +129,7 @@ print(json.dumps(out, default=float))
 """
 
 
-def prep_cup(n, src=ROOT):
+def prep_cup(n, src=ROOT, save=None):
     """Prepare the default cup of `n` grains by pour with the tree at `src`, in a subprocess
     (its own numba cache and compilation, excluded by a first tiny preparation); returns the
     timings, diagnostics and the static report of the packing."""
@@ -144,6 +144,8 @@ def prep_cup(n, src=ROOT):
                              cwd=src, env=env, check=True, capture_output=True, text=True)
         res = json.loads(out.stdout.strip().splitlines()[-1])
         pk = Packing.load(Path(tmp) / "pk.h5")
+        if save:
+            pk.save(save)
         res["static"] = static_report(pk)
         res["velocities"] = pk.velocities is not None
     return res
@@ -174,6 +176,8 @@ def main(argv=None):
     ap.add_argument("--prep-n", type=int, default=5000)
     ap.add_argument("--prep-old", default=None, metavar="COMMIT",
                     help="time the same preparation with the tree at COMMIT beside it")
+    ap.add_argument("--prep-save", default=None, metavar="PATH",
+                    help="keep this tree's prepared cup as an HDF5 packing")
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--ranks", nargs="+", type=int, default=[1],
                     help="LAMMPS MPI ranks to time (ours runs on one core)")
@@ -217,7 +221,7 @@ def main(argv=None):
               f"static numbers of each packing (static_report; '-' = no velocities stored)")
         print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
               f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
-        new = prep_cup(args.prep_n)
+        new = prep_cup(args.prep_n, save=args.prep_save)
         print_prep("this", new)
         if args.prep_old:
             src = old_tree(args.prep_old)

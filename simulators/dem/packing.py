@@ -196,15 +196,14 @@ class Packing:
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = "shaker-daq packing"
             f.attrs["format_version"] = FORMAT_VERSION
-            for name in ("positions", "radii", "masses", "inertia", "gravity"):
-                f.create_dataset(name, data=getattr(self, name))
-            for name in ("velocities", "angular_velocities"):
+            for name in ("positions", "radii", "masses", "inertia", "gravity", "velocities",
+                         "angular_velocities"):
                 if getattr(self, name) is not None:
-                    f.create_dataset(name, data=getattr(self, name))
+                    _dataset(f, name, getattr(self, name))
             for group, obj in (("contacts", self.contacts), ("wall_contacts", self.wall_contacts)):
                 g = f.create_group(group)
                 for fname in obj.__dataclass_fields__:
-                    g.create_dataset(fname, data=getattr(obj, fname))
+                    _dataset(g, fname, getattr(obj, fname))
             f.attrs["wall_names"] = json.dumps(list(self.wall_names))
             for name in ("wall_kinds", "material", "wall_material", "geometry", "provenance"):
                 f.attrs[name] = json.dumps(getattr(self, name), default=_json_default)
@@ -226,6 +225,14 @@ class Packing:
                     ("wall_kinds", "material", "wall_material", "geometry", "provenance")}
             wall_names = tuple(json.loads(f.attrs["wall_names"]))
         return cls(contacts=contacts, wall_contacts=walls, wall_names=wall_names, **arrays, **meta)
+
+
+def _dataset(group, name, data):
+    """An HDF5 dataset, compressed (shuffle + gzip, lossless) when it is not tiny."""
+    data = np.asarray(data)
+    if data.size >= 64:
+        return group.create_dataset(name, data=data, compression="gzip", shuffle=True)
+    return group.create_dataset(name, data=data)
 
 
 def _json_default(obj):

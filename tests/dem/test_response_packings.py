@@ -1,39 +1,35 @@
 """Linear response of real packings: the engine's prepared boxes and cup, LAMMPS's packing.
 
-All slow (preparing a packing takes minutes the first time; `prepare` caches it). Expected
-values come from the paper (Fig. `simulations`: about one half of M₁ on the side walls with
-μ = 0.5, almost all on the bottom with μ = 0), from Eq. `zero`, from direct sparse solves.
-The tails of Fig. `viscosity` are in test_tails.py, the time-domain check in
-test_time_domain.py.
+The engine's packings are the small ones committed in tests/data (made by
+tests/data/make_packings.py, static numbers in their provenance), so these run in the default
+suite. Expected values come from the paper (Fig. `simulations`: about one half of M₁ on the
+side walls with μ = 0.5, almost all on the bottom with μ = 0), from Eq. `zero` (M̃ → M₀ for a
+packing at rest: every grain touches something and the forces balance), from direct sparse
+solves. The tails of Fig. `viscosity` are in test_tails.py, the time-domain check in
+test_time_domain.py; the LAMMPS 5 000-grain packing stays slow.
 """
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+from committed import committed_packing
 
 from simulators.dem.response import linear_response
 
-pytestmark = pytest.mark.slow
-
-BENCH = Path(__file__).resolve().parents[3] / "shared" / "bench" / "lammps"
-
-
-def _prepared(kind, n, friction):
-    from simulators.dem import box_scene, cup_scene, prepare
-
-    scene = (box_scene if kind == "box" else cup_scene)(n, friction=friction)
-    return prepare(scene)
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
 
 
 @pytest.fixture(scope="module")
 def box05():
-    return _prepared("box", 600, 0.5)
+    return committed_packing("box300_mu05")
 
 
 @pytest.fixture(scope="module")
 def box0():
-    return _prepared("box", 600, 0.0)
+    return committed_packing("box300_mu0")
 
 
 def _curve(pk, f, **kw):
@@ -72,15 +68,25 @@ def test_acoustic_janssen_mu0(box0):
     assert share.min() > 0.85
 
 
-def test_static_limit_prepared(box05):
-    sysm = linear_response(box05)
-    m0 = sysm.direct([1e-4])["total"][0]
-    assert abs(m0 - box05.total_mass) < 1e-3 * box05.total_mass
+@pytest.mark.parametrize("name", ["box300_mu05", "box300_mu0", "cup500"])
+def test_static_limit_prepared(name):
+    """M̃(2π·1 Hz) = M₀ within 1e-3 (the grains without contact, which follow the cup only
+    through the air, and the imbalance of the forces are what would take mass away)."""
+    pk = committed_packing(name)
+    st = pk.provenance["static"]
+    m1 = linear_response(pk).direct([2 * np.pi * 1.0])["total"][0]
+    print(f"\n{name}: M(1 Hz)/M0 - 1 = {m1.real / pk.total_mass - 1:+.2e}; static numbers: "
+          f"force {st['force']:.2e}, torque {st['torque']:.2e}, lonely {st['lonely_fraction']:.1e}")
+    assert st["lonely"] == 0
+    assert abs(m1 - pk.total_mass) < 1e-3 * pk.total_mass
 
 
+@pytest.mark.slow
 def test_lammps_5k_rom_against_direct():
     from simulators.dem import read_lammps_data
 
+    if not (BENCH / "settled_n5k.data").is_file():
+        pytest.skip(f"LAMMPS bench packings not found in {BENCH} (set SHAKER_DAQ_BENCH)")
     pk = read_lammps_data(BENCH / "settled_n5k.data")
     sysm = linear_response(pk)
     m0 = sysm.direct([1e-4])["total"][0]
@@ -95,9 +101,9 @@ def test_lammps_5k_rom_against_direct():
 
 
 def test_default_cup_resonance_low_khz():
-    pk = _prepared("cup", 1000, 0.5)
+    pk = committed_packing("cup500")
     f = np.geomspace(200, 20000, 160)
     _, _, r = _curve(pk, f)
     fg = _main_resonance(f, r["total"])
-    print(f"\ncup (1000 grains, mu=0.5): main resonance f_g = {fg:.0f} Hz")
+    print(f"\ncup (500 grains, mu=0.5): main resonance f_g = {fg:.0f} Hz")
     assert 1000 <= fg <= 6000

@@ -1,4 +1,4 @@
-"""Tails of M₂(ω) above the main resonance, paper Fig. `viscosity` (slow).
+"""Tails of M₂(ω) above the main resonance, paper Fig. `viscosity`, on the committed packings.
 
 Bands come from the packing's contacts and container, not from the curve (the derivation is in
 `benchmarks/bench_tails.py`, which prints the same numbers for more packings):
@@ -22,21 +22,16 @@ import time
 
 import numpy as np
 import pytest
+from committed import committed_packing
 
 from simulators.dem.diagnostics import contact_scales, top_mode_hz
 from simulators.dem.response import AIR_VISCOSITY, linear_response
-
-pytestmark = pytest.mark.slow
 
 BETA = 10.0
 
 
 def _packing(name):
-    from simulators.dem import box_scene, cup_scene, prepare
-
-    if name == "box600":
-        return prepare(box_scene(600, friction=0.5))
-    return prepare(cup_scene(1000, seed=0))
+    return committed_packing(name)
 
 
 def _container_ratio(pk):
@@ -57,7 +52,7 @@ def _exponent(sysm, lo, hi, n=24):
     return float(np.polyfit(np.log(f), np.log(m.imag), 1)[0]), f, m
 
 
-@pytest.mark.parametrize("name", ["box600", "cup1000"])
+@pytest.mark.parametrize("name", ["box300_mu05", "cup500"])
 def test_global_tail_minus_one(name):
     t = time.perf_counter()
     pk = _packing(name)
@@ -82,7 +77,7 @@ def test_global_tail_minus_one(name):
 
 def test_local_tail_minus_half():
     t = time.perf_counter()
-    pk = _packing("cup1000")
+    pk = _packing("cup500")
     f_n, f_ev, f_x = contact_scales(pk, BETA)
     sysm = linear_response(pk, damping="local", beta=BETA)
     fg = _f_g(sysm, f_n)
@@ -90,7 +85,7 @@ def test_local_tail_minus_half():
     hi = f_x / 2
     assert hi > 4 * lo, "no effective-viscosity band in this packing"
     p, _, _ = _exponent(sysm, lo, hi)
-    print(f"\ncup1000 local damping, beta = {BETA:g}: f_g = {fg:.4g} Hz, f_ev = {f_ev:.4g} Hz, "
+    print(f"\ncup500 local damping, beta = {BETA:g}: f_g = {fg:.4g} Hz, f_ev = {f_ev:.4g} Hz, "
           f"f_x = {f_x:.4g} Hz; band {lo:.4g}–{hi:.4g} Hz: M2 ~ f^{p:.3f} "
           f"({time.perf_counter() - t:.1f} s)")
     assert abs(p + 0.5) < 0.15

@@ -13,15 +13,19 @@ ringing cut off at the end of the record at low frequency.
 
 import numpy as np
 import pytest
+from committed import committed_packing
 
 from simulators.dem.response import linear_response
 
 
-def _compare(n, young, freq, duration):
+def _compare(n, young, freq, duration, cache=None):
     from simulators.dem import box_scene, prepare
     from simulators.dem.time_domain import time_domain_effective_mass
 
-    pk = prepare(box_scene(n, friction=0.0, young=young))
+    if n == 20:
+        pk = committed_packing("box20_mu0_soft")
+    else:
+        pk = prepare(box_scene(n, friction=0.0, young=young), cache=cache)
     m_td, info = time_domain_effective_mass(pk, freq, duration=duration)
     st = info["packing"]
     ref = linear_response(st, damping="local", beta=info["beta"], geometric=True,
@@ -41,7 +45,8 @@ def _check_linear_regime(info):
 
 
 def test_time_domain_matches_linear_response_small_box():
-    """20 grains (soft, E = 411 MPa): a quick version of the check below (≈ 15 s)."""
+    """20 grains (soft, E = 411 MPa, committed in tests/data): a quick version of the check
+    below (≈ 15 s)."""
     f = np.array([500.0, 1000, 2000, 3000, 5000, 7000, 10000])
     m_td, ref, info = _compare(20, 4.11e8, f, 0.04)
     err = np.abs(m_td - ref) / np.abs(ref)
@@ -51,14 +56,14 @@ def test_time_domain_matches_linear_response_small_box():
 
 
 @pytest.mark.slow
-def test_time_domain_matches_linear_response_box():
+def test_time_domain_matches_linear_response_box(tmp_path):
     """200 grains, E = 41.1 GPa (main resonance ≈ 5 kHz, inside the band), 0.5–10 kHz.
 
     ≈ 6 min: ≈ 0.2 s of damped settling (2.7e6 steps) and a 0.12 s record (1.4e6 steps), long
     enough for a narrow mode at 1.5 kHz to ring down (60 ms leaves 3 % there).
     """
     f = np.array([500.0, 700, 1000, 1500, 2000, 3000, 4000, 5000, 6000, 7000, 8500, 10000])
-    m_td, ref, info = _compare(200, 41.1e9, f, 0.12)
+    m_td, ref, info = _compare(200, 41.1e9, f, 0.12, cache=tmp_path)
     err = np.abs(m_td - ref) / np.abs(ref)
     print("\n" + "\n".join(f"{a:7.0f} Hz: M/M0 {m / info['packing'].total_mass:.4f}, rel err "
                            f"{e:.2e}" for a, m, e in zip(f, m_td, err, strict=True)))
