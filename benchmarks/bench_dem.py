@@ -129,26 +129,38 @@ print(json.dumps(out, default=float))
 """
 
 
-def prep_cup(n, src=ROOT, save=None):
-    """Prepare the default cup of `n` grains by pour with the tree at `src`, in a subprocess
-    (its own numba cache and compilation, excluded by a first tiny preparation); returns the
-    timings, diagnostics and the static report of the packing."""
+def prep_cups(n, sources, save=None):
+    """Prepare the default cup of `n` grains by pour with each tree of `sources`, side by side
+    (concurrent subprocesses, so both see the same machine; each compiles its numba kernels
+    first on a tiny cup, not timed); returns per tree the wall and CPU times, steps,
+    diagnostics and the static report of its packing. `save` keeps the first tree's packing."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
 
     with tempfile.TemporaryDirectory(prefix="dem-prep-") as tmp:
-        env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=tmp)
-        warm = [sys.executable, "-c", PREP_SCRIPT, "30", str(Path(tmp) / "warm.h5")]
-        subprocess.run(warm, cwd=src, env=env, check=True, capture_output=True)  # compile
-        out = subprocess.run([sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / "pk.h5")],
-                             cwd=src, env=env, check=True, capture_output=True, text=True)
-        res = json.loads(out.stdout.strip().splitlines()[-1])
-        pk = Packing.load(Path(tmp) / "pk.h5")
-        if save:
-            pk.save(save)
-        res["static"] = static_report(pk)
-        res["velocities"] = pk.velocities is not None
-    return res
+        procs = []
+        for k, src in enumerate(sources):
+            env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
+            warm = [sys.executable, "-c", PREP_SCRIPT, "30", str(Path(tmp) / f"warm{k}.h5")]
+            subprocess.run(warm, cwd=src, env=env, check=True, capture_output=True)  # compile
+        for k, src in enumerate(sources):
+            env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
+            procs.append(subprocess.Popen(
+                [sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / f"pk{k}.h5")],
+                cwd=src, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+        out = []
+        for k, proc in enumerate(procs):
+            stdout, stderr = proc.communicate()
+            if proc.returncode:
+                raise RuntimeError(f"preparation with {sources[k]} failed:\n{stderr[-2000:]}")
+            res = json.loads(stdout.strip().splitlines()[-1])
+            pk = Packing.load(Path(tmp) / f"pk{k}.h5")
+            if save and k == 0:
+                pk.save(save)
+            res["static"] = static_report(pk)
+            res["velocities"] = pk.velocities is not None
+            out.append(res)
+    return out
 
 
 def old_tree(commit):
@@ -221,16 +233,18 @@ def main(argv=None):
               f"static numbers of each packing (static_report; '-' = no velocities stored)")
         print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
               f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
-        new = prep_cup(args.prep_n, save=args.prep_save)
-        print_prep("this", new)
-        if args.prep_old:
-            src = old_tree(args.prep_old)
-            try:
-                old = prep_cup(args.prep_n, src)
-            finally:
+        src = old_tree(args.prep_old) if args.prep_old else None
+        try:
+            res = prep_cups(args.prep_n, [ROOT] + ([src] if src else []), save=args.prep_save)
+        finally:
+            if src is not None:
                 subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(src)],
                                capture_output=True)
                 shutil.rmtree(src.parent, ignore_errors=True)
+        new = res[0]
+        print_prep("this", new)
+        if src is not None:
+            old = res[1]
             print_prep(args.prep_old[:10], old)
             print(f"{'speed-up':>10s} {old['wall'] / new['wall']:7.2f}x {old['cpu'] / new['cpu']:7.2f}x"
                   f" (wall, CPU: {args.prep_old[:10]} / this)")
