@@ -253,17 +253,18 @@ class _Script:
         self.lines = []
         self.walls = None  # (stiffness, friction) of the installed wall fixes
         self.drag = False
+        self.spins_only = False
         self.mass = float(np.mean(scene.grain_mass))
         self.ke_scale = float(np.sum(scene.grain_mass) * 9.81 * 2 * scene.radii.mean())
 
     def add(self, *lines):
         self.lines += lines
 
-    def law(self, scale, restitution, drag, wall_friction, spins=True):
+    def law(self, scale, restitution, drag, wall_friction, spins=True, spins_only=False):
         """Contact law at stiffness `scale`, restitution, drag rate (1/s) and wall friction.
         Pairs keep their Mindlin history; the walls are re-made (springs from zero) only when
         their stiffness or friction changes, and keep their restitution otherwise. `spins`:
-        the drag acts on the spins too."""
+        the drag acts on the spins too; `spins_only`: on the spins alone."""
         sc = self.scene
         c = contact_coefficients(sc, scale)
         e = lammps_restitution(restitution)
@@ -291,6 +292,9 @@ class _Script:
             self.walls = (scale, wall_friction)
         if self.drag:
             self.add("unfix drag")
+        if self.spins_only:
+            self.add("unfix undrag")
+            self.spins_only = False
         self.drag = drag > 0
         if not self.drag:
             return c
@@ -298,11 +302,30 @@ class _Script:
         # Langevin thermostat at zero temperature (no noise), whose ``omega yes`` also drags
         # the spins (rate 10/3 γ) that ``fix viscous`` leaves free (a grain spinning about
         # the axis through its two contacts never stops)
-        if spins:
+        if spins_only:
+            # this engine's drag on spins alone (rate `drag`): the Langevin drag with its
+            # translational part, m v (3/10) drag, given back by an added force
+            k = 0.3 * drag
+            self.add(f"fix drag all langevin 0.0 0.0 {1.0 / k:.10g} 1 omega yes",
+                     f"variable undragx atom mass*vx*{k:.10g}",
+                     f"variable undragy atom mass*vy*{k:.10g}",
+                     f"variable undragz atom mass*vz*{k:.10g}",
+                     "fix undrag all addforce v_undragx v_undragy v_undragz")
+        elif spins:
             self.add(f"fix drag all langevin 0.0 0.0 {1.0 / drag:.10g} 1 omega yes")
         else:
             self.add(f"fix drag all viscous {drag * self.mass:.10g}")
+        self.spins_only = spins_only
         return c
+
+    def calm(self, ke, force, drag):
+        """The halt condition of a settle: kinetic energy below `ke` × Σ m g d and, as this
+        engine's unbalanced-force criterion, no grain moving faster than `force` × g/drag —
+        the speed at which the drag would carry `force` × its weight (a grain sliding or
+        falling through the packing at its drag-limited speed has little kinetic energy)."""
+        vlim = force * 9.81 / drag if drag > 0 else 1e30
+        self.add(f"variable calm equal (v_ker<{ke:.6g})*(v_vmax<{vlim:.6g})")
+        return "v_calm > 0.5"
 
     def run(self, label, seconds, c, halt=None, every=None):
         """Run for `seconds` (s), stopped early when `halt` (a LAMMPS condition) holds."""
@@ -318,8 +341,8 @@ class _Script:
 
 def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=100,
                  stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
-                 ramp_crossings=40, final_crossings=120, ramp_drag=3.0, settle_drag=0.5,
-                 settle_ke=C.SETTLE_KE, thermo_every=2000):
+                 ramp_crossings=40, final_crossings=120, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
+                 settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this
     engine's `protocols.pour` and `protocols.relax` (parameters of the same names): a fall
     and a landing run at stiffness `soft` and restitution `prep_restitution`, a settle; then,
@@ -327,8 +350,12 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     the wall friction back (springs from zero) and the scene's restitution, gravity ramped back
     to g under a drag
     `ramp_drag`/crossing time, and a settle with the scene's restitution and a drag
-    `settle_drag`/crossing time until the kinetic energy is below `settle_ke` × Σ m g d (or
-    `final_crossings`). The drag-free end and the static criterion are
+    `settle_drag`/crossing time until the kinetic energy is below `settle_ke` × Σ m g d and
+    no grain moves faster than the drag lets `settle_force` × its weight carry it (or
+    `final_crossings`; each settle stops on these criteria, `_Script.calm`, with the looser
+    thresholds of `protocols.pour` and `protocols.relax` in the earlier stages); then, as
+    there, without drag on translations and a drag `spin_drag`/crossing time on the spins
+    for up to `final_crossings`/2. The drag-free end and the static criterion are
     `simulators.dem.static.make_static`'s.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
@@ -363,7 +390,8 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
           "compute ke all ke", f"variable ker equal c_ke/{s.ke_scale:.10g}",
           "variable v2 atom vx*vx+vy*vy+vz*vz", "compute v2max all reduce max v_v2",
           "variable vmax equal sqrt(c_v2max)",
-          "thermo_style custom step time atoms v_ker v_vmax cpu", f"thermo {thermo_every}",
+          "variable vcmz equal vcm(all,z)",
+          "thermo_style custom step time atoms v_ker v_vmax v_vcmz cpu", f"thermo {thermo_every}",
           "thermo_modify flush yes")
     # pour (protocols.pour)
     tc = crossing_time(sc, soft)
@@ -378,24 +406,30 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
           every=max(1, nfall // 10))
     s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
     c = s.law(soft, prep_restitution, 0.5 / tc, mu_w)
-    s.run("settle", settle_crossings * tc, c, halt="v_ker < 1e-6")
+    s.run("settle", settle_crossings * tc, c, halt=s.calm(1e-6, 1e-1, 0.5 / tc))
     # relax (protocols.relax)
     s.add(f"variable grav equal {low_gravity * g:.10g}")
     for k in stiffen:
         if k > soft or k == stiffen[-1]:
             tc = crossing_time(sc, k)
             c = s.law(k, prep_restitution, 1.0 / tc, 0.0)
-            s.run(f"stiffen_{k:g}", stage_crossings * tc, c, halt=f"v_ker < {100 * settle_ke:.6g}")
+            s.run(f"stiffen_{k:g}", stage_crossings * tc, c,
+                  halt=s.calm(100 * settle_ke, 10 * settle_force, 1.0 / tc))
     tc = crossing_time(sc, 1.0)
     c = s.law(1.0, e, ramp_drag / tc, mu_w)
     s.add(f"variable grav equal ramp({low_gravity * g:.10g},{g})")
     s.run("ramp", ramp_crossings * tc, c)
     s.add(f"variable grav equal {g}")
     c = s.law(1.0, e, settle_drag / tc, mu_w)
-    s.run("final", final_crossings * tc, c, halt=f"v_ker < {settle_ke:.6g}")
+    s.run("final", final_crossings * tc, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
+    # then no drag on translations (it would carry weight while anything creeps), a drag
+    # `spin_drag`/crossing time on the spins (protocols.relax)
+    c = s.law(1.0, e, spin_drag / tc, mu_w, spins_only=True)
+    s.run("free", final_crossings * tc / 2, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
     # the state read back (the forces of the last step, the drag removed)
     walls = " ".join(f"f_w{k}[1] f_w{k}[2] f_w{k}[3] f_w{k}[4]" for k in range(len(sc.walls)))
-    s.add(*(["unfix drag"] if s.drag else []), "write_data final.data",
+    s.add(*(["unfix drag"] if s.drag else []), *(["unfix undrag"] if s.spins_only else []),
+          "write_data final.data",
           "compute pl all pair/local dist fx fy fz p1 p2 p3 cutoff radius",
           "compute pr all property/local patom1 patom2 cutoff radius",
           "dump dc all local 1 contacts.dump c_pr[1] c_pr[2] "

@@ -190,7 +190,13 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     assert dts[0] == pytest.approx(0.15 * TR / math.sqrt(1e-3), rel=1e-9)
     stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(lines), re.M)
     assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.01", "stiffen_0.1",
-                                      "stiffen_1", "ramp", "final"]
+                                      "stiffen_1", "ramp", "final", "free"]
+    # the last stage drags the spins only: the added force m v k cancels Langevin's m v/damp
+    damp = float(next(ln for ln in reversed(lines) if "langevin" in ln).split()[6])
+    k = float(next(ln for ln in lines if ln.startswith("variable undragz")).split("*")[-1])
+    assert k * damp == pytest.approx(1.0, rel=1e-9)
+    assert lines.index("fix undrag all addforce v_undragx v_undragy v_undragz") > lines.index(
+        f'print "STAGE final {stages[-2][1]}"')
     # the fall lasts √(2h/g) for the highest grain of the start
     (tmp_path / "start.data").write_text(initial_data(sc))
     h = read_lammps_atoms(tmp_path / "start.data")["x"][:, 2].max()
@@ -311,27 +317,44 @@ def test_read_back_forces_are_lammps_forces(run300):
     hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
     vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
     damp = -beta * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn
-    lam = {(min(p, q), max(p, q)): np.linalg.norm(f) for p, q, f in
+    # LAMMPS' normal force on its first grain; signed as the repulsion along i → j
+    lam = {(min(p, q), max(p, q)): (f, p < q) for p, q, f in
            zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
-    fl = np.array([lam[(p, q)] for p, q in pc.pairs])
-    np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9)  # measured 1e-10
+    fl = np.array([(-1 if lam[(p, q)][1] else 1) * lam[(p, q)][0] @ n
+                   for (p, q), n in zip(pc.pairs, pc.normals, strict=True)])
+    # measured 1e-10 (3e-9 of the mean force on the least loaded contacts)
+    np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9, atol=1e-8 * hertz.mean())
     np.testing.assert_allclose(pc.normal_force, hertz, rtol=1e-12)
     wc = pk.wall_contacts
+    p = wc.particle
+    Esw = 1 / ((1 - nu**2) / E + (1 - 0.33**2) / 70e9)
+    slow = (np.abs(beta * np.sqrt(m[p] * 2 * Esw * np.sqrt(r[p] * wc.overlaps))
+                   * np.sum(v[p] * wc.normals, axis=1)) < 1e-5 * wc.normal_force)
+    ratio = {}
     for q in range(2):
         k = cols.index(f"f_w{q}[2]")
         sel = wc.wall == q
-        fw = np.sum(a[wc.particle[sel], k:k + 3] * wc.normals[sel], axis=1)
-        # measured medians 1.0001 (floor), 1.0003 (side; 1.04 without the compensation)
-        assert np.median(fw / wc.normal_force[sel]) == pytest.approx(1.0, abs=1e-3)
+        ratio[q] = np.sum(a[p[sel], k:k + 3] * wc.normals[sel], axis=1) / wc.normal_force[sel]
+    # the floor's grains at rest feel this engine's Hertz force (measured 3e-10); at the side
+    # wall, where the grains still move, the damping makes the difference (median 0.9973;
+    # 1.04 without the R* compensation; 1.28 with hertz/material)
+    assert (slow & (wc.wall == 0)).sum() >= 3
+    np.testing.assert_allclose(ratio[0][slow[wc.wall == 0]], 1.0, atol=1e-8)
+    assert np.median(ratio[1]) == pytest.approx(1.0, abs=5e-3)
     # net force: contacts + weight (+ pair damping) = LAMMPS' fx, fy, fz
     f = a[:, [cols.index(k) for k in ("fx", "fy", "fz")]]
     net = m[:, None] * np.array([0, 0, -9.81])
     on_j = (pc.normal_force + damp)[:, None] * pc.normals + pc.tangential_force
     np.add.at(net, j, on_j)
     np.add.at(net, i, -on_j)
-    off_walls = np.setdiff1d(np.arange(len(pk)), wc.particle)
-    err = np.linalg.norm(net - f, axis=1)[off_walls] / w[off_walls]
-    assert err.max() < 0.05  # measured 0.023 (sliding contacts capped at μ F_n, not μ(F_n + η v))
+    # on the grains off the walls with no contact at Coulomb's limit (there LAMMPS caps at
+    # μ(F_n + η v_n), the packing at μ F_n): to round-off (measured 3e-10 of the weight)
+    exact = np.ones(len(pk), bool)
+    exact[wc.particle] = False
+    exact[pc.pairs[pc.sliding].ravel()] = False
+    assert exact.sum() > 100
+    err = np.linalg.norm(net - f, axis=1) / w
+    assert err[exact].max() < 1e-8
 
 
 # ------------------------------------------------------------------ LAMMPS itself (needs lmp)
@@ -406,7 +429,7 @@ def test_end_to_end_run_read_back(tmp_path):
     eng = LammpsEngine(1, workdir=tmp_path)
     info = eng.run(sc, tmp_path, settle_crossings=20, stage_crossings=5, ramp_crossings=5,
                    final_crossings=20)
-    assert info["version"].startswith(("29 Sep 2021", "2")) and info["stages"][-1]["stage"] == "final"
+    assert info["version"].startswith(("29 Sep 2021", "2")) and info["stages"][-1]["stage"] == "free"
     pk = read_lammps_dump(tmp_path / "atoms.dump", tmp_path / "contacts.dump", sc)
     s = contact_summary(pk)
     assert len(pk) == 40 and s["grains_without_contact"] == 0
