@@ -339,23 +339,23 @@ class _Script:
         return n
 
 
-def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=100,
-                 stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
-                 ramp_crossings=40, final_crossings=120, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
+def lammps_input(scene, protocol="pour", *, soft=1e-4, prep_restitution=0.3, settle_crossings=30,
+                 land=1.5, stiffen=(1e-3, 1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
+                 ramp_crossings=10, final_crossings=40, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
                  settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this
-    engine's `protocols.pour` and `protocols.relax` (parameters of the same names): a fall
-    and a landing run at stiffness `soft` and restitution `prep_restitution`, a settle; then,
-    at gravity `low_gravity` × g and frictionless walls, stiffening in the steps `stiffen`;
-    the wall friction back (springs from zero) and the scene's restitution, gravity ramped back
-    to g under a drag
-    `ramp_drag`/crossing time, and a settle with the scene's restitution and a drag
-    `settle_drag`/crossing time until the kinetic energy is below `settle_ke` × Σ m g d and
-    no grain moves faster than the drag lets `settle_force` × its weight carry it (or
-    `final_crossings`; each settle stops on these criteria, `_Script.calm`, with the looser
-    thresholds of `protocols.pour` and `protocols.relax` in the earlier stages); then, as
-    there, without drag on translations and a drag `spin_drag`/crossing time on the spins
-    for up to `final_crossings`/2. The drag-free end and the static criterion are
+    engine's `protocols.pour` and `protocols.relax` (parameters of the same names, the same
+    defaults): a fall and a landing run (`land` free-fall times in all) at stiffness `soft`
+    and restitution `prep_restitution`, and a settle; then, at gravity `low_gravity` × g and
+    with frictionless walls, stiffening in the steps `stiffen`; the wall friction back (springs
+    from zero) and the scene's restitution, gravity ramped back to g over `ramp_crossings`
+    crossing times under a drag `ramp_drag`/crossing time. Where `relax` then minimises
+    (FIRE), LAMMPS settles — the heavy part, on its ranks: a drag `settle_drag`/crossing time
+    until the kinetic energy is below `settle_ke` × Σ m g d and no grain moves faster than
+    the drag lets `settle_force` × its weight carry it (`_Script.calm`; the earlier settles
+    stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
+    drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
+    `final_crossings` and half that. The static criterion is then
     `simulators.dem.static.make_static`'s.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
@@ -365,7 +365,9 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
 
     Differences that remain with LAMMPS 2021: the drag on the spins is 10/3 times stronger
     than on translations (``fix langevin ... omega yes``) and the pour's drag is on
-    translations only (``fix viscous``); the walls' rolling resistance is SDS
+    translations only (``fix viscous``); on stiffening, LAMMPS keeps the Mindlin springs ξ
+    (the tangential forces grow with k_t, to Coulomb's limit) where `relax` rescales them to
+    keep the forces; the walls' rolling resistance is SDS
     (`contact_coefficients`); the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is
     compensated in its stiffness for the mean grain (exact for equal grains).
     """
@@ -374,8 +376,8 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
         raise ValueError(f"the LAMMPS engine prepares protocol 'pour' only, got {protocol!r}; "
                          "use the numba engine for tap, vibrate, compact")
     stiffen = tuple(float(s) for s in stiffen)
-    if not 0 < soft <= 1 or not stiffen or stiffen[-1] != 1.0:
-        raise ValueError("need 0 < soft ≤ 1 and `stiffen` ending at 1.0")
+    if not 0 < soft <= 1 or not stiffen or stiffen[-1] != 1.0 or not land > 1:
+        raise ValueError("need 0 < soft ≤ 1, `stiffen` ending at 1.0 and land > 1")
     sc = scene
     g = 9.81
     mu_w = sc.wall_material["friction"]
@@ -402,7 +404,7 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     h0 = float(_start_state(sc)[0][:, 2].max())
     fall = math.sqrt(2 * h0 / g)
     nfall = s.run("fall", fall, c)
-    s.run("land", 3 * fall, c, halt=f"v_vmax < {0.05 * math.sqrt(2 * g * h0):.6g}",
+    s.run("land", (land - 1) * fall, c, halt=f"v_vmax < {0.05 * math.sqrt(2 * g * h0):.6g}",
           every=max(1, nfall // 10))
     s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
     c = s.law(soft, prep_restitution, 0.5 / tc, mu_w)
