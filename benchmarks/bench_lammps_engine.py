@@ -1,21 +1,22 @@
 """The LAMMPS engine against the numba engine: the same poured cup, several fillings of each.
 
-For each seed, `cup_scene(N, seed=s)` is poured by both engines from the same start (the numba
-engine's jittered lattice and velocities) with the same schedule (``SCHEDULE``: a pour at
-Young's moduli × 1e-4, stiffening in decades, a gravity ramp and a settle at the true
-moduli), LAMMPS on ``--ranks`` MPI ranks, its state read back with every contact and its
-tangential force (`simulators.dem.lammps.read_lammps_dump`). Each packing is then taken to the
-static criterion (`simulators.dem.static.make_static`; if it misses, the packing as prepared
-is kept and the miss printed). Printed per packing: preparation wall and CPU time (LAMMPS'
-CPU is its processes'), contacts per grain, grains without contacts, grains with fewer than
-4 contacts, the static numbers, f_g (the peak of |M̃| on 50 Hz–6 kHz,
+For each seed, `cup_scene(N, seed=s)` is prepared by ``prepare(scene)`` (the numba engine) and
+by ``prepare(scene, engine="lammps", mpi_ranks=R)``: both pour the same grains from the same
+start (the numba engine's jittered lattice and velocities) with the same stages and defaults,
+and both end in `simulators.dem.static.make_static` (FIRE and Newton on this engine's force
+law) — LAMMPS' state is read back with every contact and its tangential force
+(`simulators.dem.lammps.read_lammps_dump`). A filling that misses the static criterion is
+reported (`NotStaticError`) and left out. Printed per packing: preparation wall and CPU time
+(LAMMPS' CPU is its processes' plus ours), contacts per grain (all grains; grains with a
+contact), grains without contacts, the fraction of grains with fewer than 4 contacts, the
+largest net force on a grain over its weight, f_g (the peak of |M̃| on 50 Hz–6 kHz,
 `simulators.dem.study.main_resonance`) and M̃(2π·1 Hz)/M₀; then per engine f_g mean ± the
 spread between fillings (sample standard deviation), and the difference of the means against
 that spread: the engines agree when the difference is within the spread.
 
 Run: ``python benchmarks/bench_lammps_engine.py [--n 2000] [--seeds 0 1 2] [--ranks 1]
-[--out DIR]`` (packings kept in DIR, default a temporary directory; LAMMPS: ``apt-get install
-lammps``).
+[--out DIR]`` (packings cached in DIR, default a temporary directory; LAMMPS: ``apt-get
+install lammps``).
 """
 
 from __future__ import annotations
@@ -29,59 +30,28 @@ from pathlib import Path
 
 import numpy as np
 
-from simulators.dem import Packing, cup_scene, effective_mass
-from simulators.dem.lammps import LammpsEngine, read_lammps_dump
-from simulators.dem.static import NotStaticError, make_static, static_report
+from simulators.dem import cup_scene, effective_mass, prepare
+from simulators.dem.static import NotStaticError, static_report
 from simulators.dem.study import main_resonance
 
-SCHEDULE = dict(soft=1e-4, stiffen=(1e-3, 1e-2, 1e-1, 1.0), ramp_crossings=20, final_crossings=40)
 F_GRID = np.geomspace(50.0, 6000.0, 320)  # Hz
 
 
-def _static(pk, label):
-    try:
-        return make_static(pk), "static"
-    except NotStaticError as e:
-        print(f"  {label}: make_static missed ({e}); the packing as prepared is used", flush=True)
-        return pk, "not static"
-
-
-def prepare_both(n, seed, ranks, out):
-    """The two packings of one filling (cached in `out`), with their preparation times."""
+def prepared(n, seed, engine, ranks, out):
+    """One filling by one engine (cached in `out`), or None when it is not static."""
     sc = cup_scene(n, seed=seed)
-    rows = {}
-    for engine in ("numba", "lammps"):
-        path = out / f"{engine}_cup{n}_s{seed}.h5"
-        if not path.is_file():
-            t0, c0 = time.perf_counter(), time.process_time()
-            if engine == "numba":
-                pk = _numba(sc)
-                cpu = time.process_time() - c0
-            else:
-                d = out / f"lammps_cup{n}_s{seed}"
-                info = LammpsEngine(ranks).run(sc, d, **SCHEDULE)
-                pk = read_lammps_dump(d / "atoms.dump", d / "contacts.dump", sc,
-                                      provenance={"log": {"lammps": info}})
-                cpu = info["cpu_s"]
-            pk.provenance["prep_wall_s"] = time.perf_counter() - t0
-            pk.provenance["prep_cpu_s"] = cpu
-            pk.save(path)
-        rows[engine] = Packing.load(path)
-    return rows
-
-
-def _numba(sc):
-    """The numba engine's pour and relax with `SCHEDULE`, before its static step (the
-    LAMMPS packing gets the same static step)."""
-    from simulators.dem import protocols as P
-
-    eng = P.NumbaEngine()
-    stages = P._split_schedule([], SCHEDULE)
-    sim = P._scene_sim(sc, SCHEDULE["soft"], 0.3, 0.0)
-    log = {"pour": P.pour(sim, sc, **stages["pour"]), "relax": P.relax(sim, sc, **stages["relax"])}
-    return sim.to_packing(geometry=dict(sc.geometry),
-                          provenance={"engine": eng.name, "protocol": ["pour"], "seed": sc.seed,
-                                      "log": log})
+    kw = {"engine": "lammps", "mpi_ranks": ranks} if engine == "lammps" else {}
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        pk = prepare(sc, cache=out, **kw)
+    except NotStaticError as e:
+        print(f"{engine:7s} {seed:4d} not static: {e}", flush=True)
+        return None
+    lam = pk.provenance.get("log", {}).get("lammps", {})
+    # a cached packing keeps its preparation's wall time (provenance), not its CPU time
+    pk.provenance["bench"] = {"wall_s": pk.provenance.get("elapsed_s", time.perf_counter() - t0),
+                              "cpu_s": time.process_time() - c0 + lam.get("cpu_s", 0.0)}
+    return pk
 
 
 def measure(pk):
@@ -103,30 +73,32 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--ranks", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--no-static", action="store_true", help="skip make_static")
     a = ap.parse_args(argv)
     if shutil.which("lmp") is None:
         print("LAMMPS (lmp) is not installed: nothing to compare")
         return 0
     out = a.out or Path(tempfile.mkdtemp(prefix="bench-lammps-"))
     out.mkdir(parents=True, exist_ok=True)
-    print(f"cup_scene({a.n}), seeds {a.seeds}, LAMMPS on {a.ranks} rank(s), schedule {SCHEDULE}")
+    print(f"cup_scene({a.n}), seeds {a.seeds}, LAMMPS on {a.ranks} rank(s)")
     print(f"{'engine':7s} {'seed':>4s} {'prep s':>8s} {'cpu s':>8s} {'z':>5s} {'z>0':>5s} "
-          f"{'lonely':>6s} {'<4':>6s} {'static':>10s} {'force/w':>8s} {'f_g Hz':>8s} {'M(1Hz)/M0':>10s}")
+          f"{'lonely':>6s} {'<4':>6s} {'force/w':>8s} {'f_g Hz':>8s} {'M(1Hz)/M0':>10s}")
     res = {"numba": [], "lammps": []}
     for seed in a.seeds:
-        for engine, pk in prepare_both(a.n, seed, a.ranks, out).items():
-            state = "as read"
-            if not a.no_static:
-                pk, state = _static(pk, f"{engine} seed {seed}")
+        for engine in ("numba", "lammps"):
+            pk = prepared(a.n, seed, engine, a.ranks, out)
+            if pk is None:
+                continue
             r = measure(pk)
             res[engine].append(r)
-            print(f"{engine:7s} {seed:4d} {pk.provenance.get('prep_wall_s', float('nan')):8.0f} "
-                  f"{pk.provenance.get('prep_cpu_s', float('nan')):8.0f} {r['z']:5.2f} "
-                  f"{r['z_touching']:5.2f} {r['lonely']:6d} {r['below4']:6.3f} {state:>10s} "
+            b = pk.provenance["bench"]
+            print(f"{engine:7s} {seed:4d} {b['wall_s']:8.0f} {b['cpu_s']:8.0f} {r['z']:5.2f} "
+                  f"{r['z_touching']:5.2f} {r['lonely']:6d} {r['below4']:6.3f} "
                   f"{r['force']:8.2g} {r['f_g']:8.1f} {r['m_1hz']:10.5f}", flush=True)
     stats = {}
     for engine, rs in res.items():
+        if not rs:
+            print(f"{engine}: no static filling")
+            return 1
         fg = np.array([r["f_g"] for r in rs])
         stats[engine] = (fg.mean(), fg.std(ddof=1) if len(fg) > 1 else float("nan"))
         print(f"{engine}: f_g = {stats[engine][0]:.1f} ± {stats[engine][1]:.1f} Hz "
