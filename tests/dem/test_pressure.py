@@ -2,6 +2,7 @@
 pressure the servo lid reaches, and the protocol-study statistics."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -125,3 +126,23 @@ def test_rival_peak():
 
     assert rival_peak(f, peak(1000, 1.0) + peak(2000, 0.8)) == pytest.approx(0.8, abs=0.01)
     assert rival_peak(f, peak(1000, 1.0)) == 0.0
+
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def test_acoustic_janssen_of_a_pressure_packing():
+    """Fig. `simulations` (μ = 0.5): about half of M₁ on the side walls below the main
+    resonance. The committed 200-grain box (`prepare(box_scene(200, friction=0.5, seed=1),
+    "pressure")`, 100 kPa; f_g ≈ 17 kHz, measured 0.59 over 100 Hz–0.8 f_g): 100 Hz–5 kHz."""
+    from simulators.dem import Packing, effective_mass
+
+    pk = Packing.load(DATA / "box200_pressure.h5")
+    assert pk.provenance["protocol"] == ["pour", "pressure"]
+    log = pk.provenance["log"]["pressure"]
+    assert abs(log["pressure"] / log["pressure_target"] - 1) < 0.02
+    f = np.geomspace(100, 5000, 6)
+    m = effective_mass(pk, 2 * np.pi * f, split=True, method="direct")
+    share = m["side"].real / m["total"].real
+    print(f"\npressure box: side share of M1 {np.round(share, 3)}")
+    assert np.all((share > 0.3) & (share < 0.7))
