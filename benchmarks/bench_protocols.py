@@ -42,7 +42,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np  # noqa: E402
 
-from simulators.dem.study import difference, main_resonance, summarise  # noqa: E402
+from simulators.dem.study import SMOOTH, difference, main_resonance, summarise  # noqa: E402
 
 F_GRID = np.geomspace(50.0, 6000.0, 320)      # Hz
 F_LOW = 100.0                                  # Hz: the low-frequency M̃
@@ -162,19 +162,20 @@ def load(out, n):
 
 
 def table(stats, labels):
-    lines = ["| protocol (paper) | fillings | f_g (Hz) | spread of f_g | curve spread | "
-             "M̃(100 Hz)/M₀ | φ | Z | side share | rival peak > 0.9 |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| protocol (paper) | fillings | f_g (Hz) | spread | rival peak > 0.9 | "
+             "f_g smoothed (Hz) | spread | curve spread | M̃(100 Hz)/M₀ | φ | Z | side share |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name in labels:
         if name not in stats:
             continue
         s = stats[name]
         lines.append(
-            f"| {name} ({PAPER.get(name, '')}) | {s['n']} | {s['f_g']:.0f} ± {s['f_g_std']:.0f} "
-            f"| {100 * s['f_g_rel']:.1f} % | {100 * s.get('curve_spread', np.nan):.1f} % "
+            f"| {name} ({PAPER.get(name.split('@')[0], '')}) | {s['n']} "
+            f"| {s['f_g']:.0f} ± {s['f_g_std']:.0f} | {100 * s['f_g_rel']:.1f} % "
+            f"| {s['ambiguous']}/{s['n']} | {s['f_s']:.0f} ± {s['f_s_std']:.0f} "
+            f"| {100 * s['f_s_rel']:.1f} % | {100 * s.get('curve_spread', np.nan):.1f} % "
             f"| {s['m_low']:.4f} ± {s['m_low_std']:.4f} | {s['phi']:.4f} ± {s['phi_std']:.4f} "
-            f"| {s['coordination']:.2f} | {s['side_share']:.2f} ± {s['side_share_std']:.2f} "
-            f"| {s['ambiguous']}/{s['n']} |")
+            f"| {s['coordination']:.2f} | {s['side_share']:.2f} ± {s['side_share_std']:.2f} |")
     return "\n".join(lines)
 
 
@@ -186,7 +187,7 @@ def figure(rows, stats, path):
 
     names = [p for p in STUDY if p in stats]
     fig = plt.figure(figsize=(11, 1.9 * max(len(names), 3) + 0.6))
-    gs = fig.add_gridspec(len(names), 2, width_ratios=(1.5, 1), hspace=0.35, wspace=0.28)
+    gs = fig.add_gridspec(max(len(names), 2), 2, width_ratios=(1.5, 1), hspace=0.35, wspace=0.28)
     colours = dict(zip(STUDY, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
     for k, name in enumerate(names):
         ax = fig.add_subplot(gs[k, 0])
@@ -243,16 +244,24 @@ def report(args):
     print(f"cup_scene({args.n}, friction=0.5), seeds as fillings; results in {args.out}\n")
     print(table(stats, labels))
     print()
-    if "vibrate" in stats and "tap" in stats:
-        d, e = difference(stats, "vibrate", "tap")
-        print(f"paper: vibration raises f_g above tapping -> DEM: f_g(vibrate) - f_g(tap) = "
-              f"{d:+.0f} ± {e:.0f} Hz ({d / e:+.1f} standard errors)")
-    spread = {p: stats[p]["f_g_rel"] for p in STUDY if p in stats and stats[p]["n"] > 1}
-    if spread:
-        best = min(spread, key=spread.get)
-        print("paper: compaction is the most reproducible -> DEM: relative spread of f_g "
-              + ", ".join(f"{p} {100 * v:.1f} %" for p, v in spread.items())
-              + f"; the smallest: {best}")
+    for key, what in (("f_g", "f_g"), ("f_s", "smoothed f_g")):
+        if "vibrate" in stats and "tap" in stats:
+            d, e = difference(stats, "vibrate", "tap", key)
+            print(f"paper: vibration raises f_g above tapping -> DEM ({what}): vibrate - tap = "
+                  f"{d:+.0f} ± {e:.0f} Hz ({d / e:+.1f} standard errors)")
+        spread = {p: stats[p][key + "_rel"] for p in STUDY if p in stats and stats[p]["n"] > 1}
+        if spread:
+            best = min(spread, key=spread.get)
+            print(f"paper: compaction is the most reproducible -> DEM ({what}): relative spread "
+                  + ", ".join(f"{p} {100 * v:.1f} %" for p, v in spread.items())
+                  + f"; the smallest: {best}")
+    main = [r for r in rows if r["label"] in STUDY]
+    if len(main) > 2:
+        fs = [main_resonance(np.asarray(r["f"]), np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"]),
+                             SMOOTH) for r in main]
+        for key in ("phi", "coordination", "side_share"):
+            c = np.corrcoef([r[key] for r in main], fs)[0, 1]
+            print(f"all {len(main)} fillings: correlation of smoothed f_g with {key}: {c:+.2f}")
     for r in rows:
         if r["label"] == "pressure":
             p = r["pressure"]

@@ -5,10 +5,23 @@ from __future__ import annotations
 
 import numpy as np
 
+SMOOTH = 0.1   # relative width (σ in ln f) of the smoothing that merges a small packing's modes
 
-def main_resonance(f, m):
-    """f_g: the peak of |M̃| on the grid `f` (Hz), refined by a parabola in log f."""
+
+def smoothed(f, a, width):
+    """`a` averaged with a Gaussian of σ = `width` in ln f (normalised on the grid)."""
+    x = np.log(f)
+    w = np.exp(-0.5 * ((x[:, None] - x[None, :]) / width) ** 2)
+    return (w @ a) / w.sum(axis=1)
+
+
+def main_resonance(f, m, smooth=0.0):
+    """f_g: the peak of |M̃| on the grid `f` (Hz), refined by a parabola in log f; with
+    `smooth` > 0 the peak of |M̃| smoothed over σ = `smooth` in ln f (`smoothed`): the centre
+    of the band where a small packing's discrete modes crowd, which a large one merges."""
     a = np.abs(m)
+    if smooth > 0:
+        a = smoothed(np.asarray(f, float), a, smooth)
     k = int(np.argmax(a))
     if 0 < k < len(f) - 1:
         x = np.log(f[k - 1:k + 2])
@@ -41,27 +54,28 @@ def summarise(rows):
     out = {}
     for name in dict.fromkeys(r["label"] for r in rows):
         rs = [r for r in rows if r["label"] == name]
-        fg = np.array([r["f_g"] for r in rs])
-        s = {"n": len(rs), "f_g": float(fg.mean()),
-             "f_g_std": float(fg.std(ddof=1)) if len(rs) > 1 else float("nan")}
-        s["f_g_rel"] = s["f_g_std"] / s["f_g"]
-        rival = [rival_peak(np.asarray(r["f"]), np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"]))
-                 for r in rs]
+        curves = [(np.asarray(r["f"]), np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"]))
+                  for r in rs]
+        s = {"n": len(rs)}
+        for key, fg in (("f_g", np.array([r["f_g"] for r in rs])),
+                        ("f_s", np.array([main_resonance(f, m, SMOOTH) for f, m in curves]))):
+            s[key] = float(fg.mean())
+            s[key + "_std"] = float(fg.std(ddof=1)) if len(rs) > 1 else float("nan")
+            s[key + "_rel"] = s[key + "_std"] / s[key]
+        rival = [rival_peak(f, m) for f, m in curves]
         s["ambiguous"] = int(np.sum(np.asarray(rival) > 0.9))
         for key in ("m_low", "m_1hz", "phi", "coordination", "side_share"):
             v = np.array([r[key] for r in rs])
             s[key] = float(v.mean())
             s[key + "_std"] = float(v.std(ddof=1)) if len(rs) > 1 else float("nan")
         if len(rs) > 1:
-            s["curve_spread"] = curve_spread(np.asarray(rs[0]["f"]),
-                                             [np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"])
-                                              for r in rs], s["f_g"])
+            s["curve_spread"] = curve_spread(curves[0][0], [m for _, m in curves], s["f_s"])
         out[name] = s
     return out
 
 
-def difference(s, a, b):
-    """(f_g(a) − f_g(b), its standard error) from the per-protocol statistics."""
-    d = s[a]["f_g"] - s[b]["f_g"]
-    err = np.hypot(s[a]["f_g_std"] / np.sqrt(s[a]["n"]), s[b]["f_g_std"] / np.sqrt(s[b]["n"]))
+def difference(s, a, b, key="f_g"):
+    """(f_g(a) − f_g(b), its standard error) from the per-protocol statistics (or `key`)."""
+    d = s[a][key] - s[b][key]
+    err = np.hypot(s[a][key + "_std"] / np.sqrt(s[a]["n"]), s[b][key + "_std"] / np.sqrt(s[b]["n"]))
     return float(d), float(err)
