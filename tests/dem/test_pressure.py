@@ -97,6 +97,19 @@ def test_main_resonance_of_an_oscillator():
     assert abs(main_resonance(f, m) / exact - 1) < 0.05 * step
 
 
+def test_smoothed_main_resonance_merges_close_modes():
+    """Two equal narrow modes at 950 and 1050 Hz: the raw peak is one of them, the peak
+    smoothed over σ = 0.1 in ln f lies between them, at their geometric mean by symmetry."""
+    f = np.geomspace(300, 3000, 1500)
+
+    def peak(f0):
+        return 1 / (1 - (f / f0) ** 2 - 1j * f / (50 * f0)) / 50
+
+    m = peak(950) + peak(1050)
+    assert min(abs(main_resonance(f, m) - 950), abs(main_resonance(f, m) - 1050)) < 5
+    assert main_resonance(f, m, smooth=0.1) == pytest.approx(math.sqrt(950 * 1050), rel=0.01)
+
+
 def test_spread_between_fillings():
     f = np.geomspace(100, 4000, 50)
     base = 1 / (1 + (f / 1000) ** 2)
