@@ -433,12 +433,12 @@ def test_end_to_end_run_read_back(tmp_path):
     the weight less what the side walls hold."""
     sc = box_scene(40, seed=1)
     eng = LammpsEngine(1, workdir=tmp_path)
-    info = eng.run(sc, tmp_path, settle_crossings=20, stage_crossings=5, ramp_crossings=5,
-                   final_crossings=20)
+    info = eng.run(sc, tmp_path, soft=1e-3, land=4, stiffen=(1e-2, 0.1, 1.0), settle_crossings=20,
+                   stage_crossings=5, ramp_crossings=5, final_crossings=20)
     assert info["version"].startswith(("29 Sep 2021", "2")) and info["stages"][-1]["stage"] == "free"
     pk = read_lammps_dump(tmp_path / "atoms.dump", tmp_path / "contacts.dump", sc)
     s = contact_summary(pk)
     assert len(pk) == 40 and s["grains_without_contact"] == 0
     wf = pk.wall_forces()
     weight = pk.total_mass * 9.81
-    assert -(wf["bottom"][2] + wf["side"][2]) == pytest.approx(weight, rel=0.15)  # 8 % measured
+    assert -(wf["bottom"][2] + wf["side"][2]) == pytest.approx(weight, rel=0.02)  # 0.998 measured
