@@ -399,6 +399,12 @@ class Simulation:
         self.fire[3] = self.dt
         self.fire[4] = max_step * self.dt
 
+    def start_local_damping(self, alpha=0.7):
+        """Switch `run` to Cundall's local damping (`kernels.run_steps`); `stop_fire` ends it."""
+        self.fire = np.zeros(self._kernels().FIRE_LEN)
+        self.fire[0] = 2.0
+        self.fire[1] = alpha
+
     def stop_fire(self):
         self.fire = None
         self.v[:] = 0.0

@@ -261,7 +261,9 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     ``FIRE_INC`` up to ``fire[4]`` after ``FIRE_NMIN`` steps of positive power P = F·v + T·ω,
     and a step with P ≤ 0 halves the step, backs the positions up by half a step and stops
     every grain. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
-    step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops.
+    step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops. With ``fire[0]`` = 2 the steps are
+    ordinary ones with Cundall's local damping instead (Cundall 1987; PFC's default α = 0.7 in
+    ``fire[1]``): every force and torque component is reduced by α|F| against its velocity.
     """
     n = x.shape[0]
     nw = wtype.shape[0]
@@ -289,7 +291,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     rebuilds = 0
     kick = first_kick
     nser = series.shape[0]
-    fon = fire[0] != 0.0
+    fon = fire[0] == 1.0
+    local_damp = fire[0] == 2.0
     if fon:
         dt = fire[3]
         kick = dt
@@ -550,6 +553,15 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 fout[i, 3] = tx
                 fout[i, 4] = ty
                 fout[i, 5] = tz
+            if local_damp:
+                # Cundall's local damping: each component's force reduced by α|F| against
+                # its velocity (no drag on steady motion, none at rest)
+                fx -= alpha * abs(fx) * ((vi0 > 0.0) - (vi0 < 0.0))
+                fy -= alpha * abs(fy) * ((vi1 > 0.0) - (vi1 < 0.0))
+                fz -= alpha * abs(fz) * ((vi2 > 0.0) - (vi2 < 0.0))
+                tx -= alpha * abs(tx) * ((wi0 > 0.0) - (wi0 < 0.0))
+                ty -= alpha * abs(ty) * ((wi1 > 0.0) - (wi1 < 0.0))
+                tz -= alpha * abs(tz) * ((wi2 > 0.0) - (wi2 < 0.0))
             vi0 += kick * fx * im
             vi1 += kick * fy * im
             vi2 += kick * fz * im

@@ -145,7 +145,7 @@ def settle(sim, scene, *, settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, ma
             "kinetic_energy_ratio": float(last[1]), "unbalanced_force_ratio": float(last[2])}
 
 
-def relax(sim, scene, *, stiffen=(1e-3, 1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=10,
+def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=10,
           stage_crossings=25, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
           static_crossings=40, static_tol=0.1 * C.STATIC_FORCE, static_drag=0.0,
           settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, progress=None):
@@ -193,15 +193,12 @@ def relax(sim, scene, *, stiffen=(1e-3, 1e-2, 1e-1, 1.0), low_gravity=0.05, ramp
     return info
 
 
-def pour(sim, scene, *, soft=1e-4, prep_restitution=0.3, prep_drag=None, settle_crossings=30,
-         land=1.5, progress=None):
+def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=100,
+         progress=None):
     """Pour: grains start on a loose jittered lattice (random small velocities) and fall into
     the container at the softened stiffness with strong contact damping (restitution
-    `prep_restitution`) and a weak drag `prep_drag` (1/s, default 0.01/crossing time) for
-    `land` free-fall times of the top layer (less if every grain has landed), then settle with
-    a stronger drag (0.5/crossing time) for at most `settle_crossings` crossing times. The
-    default softening 1e-4 (time steps 100× tungsten's) is for the fall alone: `relax` and
-    the other protocols stiffen from there."""
+    `prep_restitution`) and a weak drag `prep_drag` (1/s, default 0.01/crossing time) until
+    every grain has landed, then settle with a stronger drag (0.5/crossing time)."""
     if sim.stiffness_scale != soft:
         sim.set_stiffness(soft)
     drag = 0.01 / _crossing_time(sim, scene) if prep_drag is None else prep_drag
@@ -215,12 +212,11 @@ def pour(sim, scene, *, soft=1e-4, prep_restitution=0.3, prep_drag=None, settle_
     def landed(s):
         return s.steps - start >= nfall and s.diag[4] < vland
 
-    nland = sim.run(int(land * nfall), chunk=max(1, nfall // 10), progress=progress,
-                    resort_every=2, callback=landed)
+    sim.run(4 * nfall, chunk=max(1, nfall // 10), progress=progress, resort_every=2,
+            callback=landed)
     _set_damping(sim, prep_restitution, 0.5 / _crossing_time(sim, scene))
-    out = settle(sim, scene, settle_ke=1e-6, settle_force=1e-1,
-                 max_time=settle_crossings * _crossing_time(sim, scene), progress=progress)
-    return dict(out, landing_steps=nland)
+    return settle(sim, scene, settle_ke=1e-6, settle_force=1e-1,
+                  max_time=settle_crossings * _crossing_time(sim, scene), progress=progress)
 
 
 class AccelerationMotion:
@@ -497,7 +493,7 @@ class NumbaEngine(Engine):
         stages = [p for p in protocol if p != "pour"]
         kw = _split_schedule(stages, schedule)
         t0 = time.perf_counter()
-        soft = kw["pour"].get("soft", inspect.signature(pour).parameters["soft"].default)
+        soft = kw["pour"].get("soft", 1e-3)
         bar = _progress_bar(progress, None, "DEM")
         if start is None:
             sim = _scene_sim(scene, soft, kw["pour"].get("prep_restitution", 0.3), 0.0)

@@ -225,11 +225,19 @@ def _loads_residual(sim, w):
     return float(max(rf.max(), rt.max()))
 
 
-def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, log=None):
-    """FIRE on the running simulation until the largest residual force and torque are below
-    `tol` × weight with every grain touching something, or `max_steps`. Returns (steps, residual)."""
+def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, log=None,
+               method="fire", alpha=0.7):
+    """Minimise on the running simulation until the largest residual force and torque are
+    below `tol` × weight with every grain touching something, or `max_steps`: by Cundall's
+    local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``, steps up to
+    `max_step` dt). Returns (steps, residual, FIRE stops)."""
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
-    sim.start_fire(max_step)
+    if method == "fire":
+        sim.start_fire(max_step)
+    elif method == "local":
+        sim.start_local_damping(alpha)
+    else:
+        raise ValueError(f"`method` must be 'local' or 'fire', got {method!r}")
     done = 0
     res = np.inf
     while done < max_steps:
@@ -245,11 +253,13 @@ def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, l
 
 
 def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-2,
-                  max_newton=30, rounds=3, max_step=2.0, progress=None, verbose=False):
+                  max_newton=30, rounds=3, max_step=2.0, method="fire", progress=None,
+                  verbose=False):
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
-    FIRE (rolling resistance off) until the residual is below `tol` × weight, or Newton from
-    where FIRE stalls once below `newton_start` (module docstring); at most `rounds` rounds.
+    Local damping or FIRE (`method`, rolling resistance off) until the residual is below `tol`
+    × weight, or Newton from where that stalls once below `newton_start` (module docstring);
+    at most `rounds` rounds.
     Returns the log: steps, FIRE stops, Newton iterations and factorisations, the residual
     reached, seconds.
     """
@@ -264,7 +274,7 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
     for _ in range(rounds):
         info["rounds"] += 1
         steps, res, stops = fire_relax(sim, tol=tol, max_steps=max_steps, max_step=max_step,
-                                       progress=progress)
+                                       method=method, progress=progress)
         info["steps"] += steps
         info["fire_stops"] += stops
         F, T = sim.static_forces()
