@@ -91,7 +91,7 @@ def test_static_limit_prepared(name):
 
 
 @pytest.mark.xfail(strict=True, reason="issue 12 item 1 not met: the packings still creep "
-                   "(force criterion missed by 0.4-0.7 weights), M̃(1 Hz) is 0.5-1 % short of M₀")
+                   "(force criterion missed by 0.4-8 weights), M̃(1 Hz) is 0.5-2 % short of M₀")
 @pytest.mark.parametrize("name", ["box300_mu05", "box300_mu0", "cup500"])
 def test_static_criterion_and_limit_1e3(name):
     """The target: static by the criterion and M̃(2π·1 Hz) = M₀ within 1e-3."""
