@@ -339,8 +339,8 @@ class _Script:
         return n
 
 
-def lammps_input(scene, protocol="pour", *, soft=1e-4, prep_restitution=0.3, settle_crossings=30,
-                 land=1.5, stiffen=(1e-3, 1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
+def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=100,
+                 land=4.0, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
                  ramp_crossings=10, final_crossings=40, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
                  settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this

@@ -32,8 +32,9 @@ needs_bench = pytest.mark.skipif(
     reason=f"LAMMPS bench packings not found in {BENCH} (set SHAKER_DAQ_BENCH)")
 LMP = shutil.which("lmp")
 needs_lmp = pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) is not installed")
-# a LAMMPS 2021 run of lammps_input(cup_scene(300), ramp_crossings=20, settle_crossings=100,
-# land=4) on one rank (tests/data/lammps_cup300/in.prepare): the input and the dumps read back
+# a LAMMPS 2021 run of lammps_input(cup_scene(300), **FIXTURE_SCHEDULE) on one rank
+# (tests/data/lammps_cup300/in.prepare): the input and the dumps read back
+FIXTURE_SCHEDULE = dict(soft=1e-4, stiffen=(1e-3, 1e-2, 0.1, 1.0), ramp_crossings=20)
 FIXTURE = ROOT / "tests" / "data" / "lammps_cup300"
 
 DATA = """LAMMPS data file (hand made)
@@ -159,8 +160,8 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     Esw = 1 / ((1 - nu**2) / E + (1 - nuw**2) / Ew)
     Gsw = 1 / (2 * (2 - nu) * (1 + nu) / E + 2 * (2 - nuw) * (1 + nuw) / Ew)
     pair = [ln for ln in lines if ln.startswith("pair_coeff")]
-    # the pour at Young's moduli × 1e-4, the last stage at the true ones: F = kn √(R*δ) δ
-    assert _after(pair[0], "hertz")[0] == pytest.approx(4 / 3 * Es * 1e-4, rel=1e-9)
+    # the pour at Young's moduli × 1e-3, the last stage at the true ones: F = kn √(R*δ) δ
+    assert _after(pair[0], "hertz")[0] == pytest.approx(4 / 3 * Es * 1e-3, rel=1e-9)
     kn, e_l = _after(pair[-1], "hertz", 2)
     assert kn == pytest.approx(4 / 3 * Es, rel=1e-9)
     assert _after(pair[-1], "mindlin", 3) == pytest.approx([8 * Gs, 1.0, 0.5], rel=1e-9)
@@ -181,16 +182,16 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     assert _after(side[-1], "hertz")[0] == pytest.approx(4 / 3 * Esw * f, rel=1e-9)
     # wall rolling resistance μ_r = 0.2 μ; while stiffening the walls are frictionless
     assert _after(side[-1], "sds", 3)[2] == pytest.approx(0.1)
-    assert [_after(ln, "mindlin", 3)[2] for ln in floor] == [0.5, 0, 0, 0, 0, 0.5]
+    assert [_after(ln, "mindlin", 3)[2] for ln in floor] == [0.5, 0, 0, 0, 0.5]
     # timestep 0.15 T_R at the true stiffness, T_R = π r √(ρ/G)/(0.1631 ν + 0.8766)
     G = E / (2 * (1 + nu))
     TR = math.pi * sc.radii[0] * math.sqrt(19300 / G) / (0.1631 * nu + 0.8766)
     dts = [float(ln.split()[1]) for ln in lines if ln.startswith("timestep")]
     assert dts[-1] == pytest.approx(0.15 * TR, rel=1e-9)
-    assert dts[0] == pytest.approx(0.15 * TR / math.sqrt(1e-4), rel=1e-9)
+    assert dts[0] == pytest.approx(0.15 * TR / math.sqrt(1e-3), rel=1e-9)
     stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(lines), re.M)
-    assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.001", "stiffen_0.01",
-                                      "stiffen_0.1", "stiffen_1", "ramp", "final", "free"]
+    assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.01", "stiffen_0.1",
+                                      "stiffen_1", "ramp", "final", "free"]
     # the last stage drags the spins only: the added force m v k cancels Langevin's m v/damp
     damp = float(next(ln for ln in reversed(lines) if "langevin" in ln).split()[6])
     k = float(next(ln for ln in lines if ln.startswith("variable undragz")).split("*")[-1])
@@ -266,7 +267,7 @@ def run300():
 
 def test_fixture_input_is_regenerated_exactly():
     """The committed run's input is what `lammps_input` writes for its scene and schedule."""
-    text = lammps_input(cup_scene(300), ramp_crossings=20, settle_crossings=100, land=4)
+    text = lammps_input(cup_scene(300), **FIXTURE_SCHEDULE)
     assert text == (FIXTURE / "in.prepare").read_text()
 
 
