@@ -180,24 +180,32 @@ def table(stats, labels):
 
 
 def figure(rows, stats, path):
+    """|M̃|/M₀ of every filling per protocol (left); f_g per filling, and against the cycle
+    count (right). f_g is the smoothed main resonance (`SMOOTH`); crosses: the raw peak."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     names = [p for p in STUDY if p in stats]
     fig = plt.figure(figsize=(11, 1.9 * max(len(names), 3) + 0.6))
-    gs = fig.add_gridspec(max(len(names), 2), 2, width_ratios=(1.5, 1), hspace=0.35, wspace=0.28)
+    gs = fig.add_gridspec(max(len(names), 2), 2, width_ratios=(1.5, 1), hspace=0.45, wspace=0.28)
     colours = dict(zip(STUDY, plt.rcParams["axes.prop_cycle"].by_key()["color"], strict=False))
+
+    def curve(r):
+        return np.asarray(r["f"]), np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"])
+
     for k, name in enumerate(names):
         ax = fig.add_subplot(gs[k, 0])
         for r in (r for r in rows if r["label"] == name):
-            m = np.abs(np.asarray(r["m_re"]) + 1j * np.asarray(r["m_im"]))
-            ax.plot(np.asarray(r["f"]) / 1e3, m, color=colours[name], lw=0.9, alpha=0.8)
-        ax.axvline(stats[name]["f_g"] / 1e3, color="0.5", lw=0.6, ls=":")
+            f, m = curve(r)
+            ax.plot(f / 1e3, np.abs(m), color=colours[name], lw=0.9, alpha=0.8)
+        ax.axvline(stats[name]["f_s"] / 1e3, color="0.4", lw=0.7, ls=":")
         ax.set_xscale("log")
         ax.set_xlim(F_GRID[0] / 1e3, F_GRID[-1] / 1e3)
-        ax.text(0.02, 0.85, f"{name}: {PAPER[name]}", transform=ax.transAxes, fontsize=8)
+        ax.text(0.02, 0.83, f"{name}: {PAPER[name]} ({stats[name]['n']} fillings)",
+                transform=ax.transAxes, fontsize=8)
         ax.set_ylabel("|M̃|/M₀")
         if k < len(names) - 1:
             ax.tick_params(labelbottom=False)
@@ -206,28 +214,36 @@ def figure(rows, stats, path):
     ax1 = fig.add_subplot(gs[:half, 1])
     ax1.set_xlim(-0.5, len(names) - 0.5)
     for k, name in enumerate(names):
-        fg = [r["f_g"] for r in rows if r["label"] == name]
-        ax1.plot(np.full(len(fg), k) + np.linspace(-0.12, 0.12, len(fg)), fg, "o", ms=4,
-                 color=colours[name], alpha=0.7)
-        ax1.errorbar(k + 0.3, stats[name]["f_g"], stats[name]["f_g_std"], fmt="s",
+        rs = [r for r in rows if r["label"] == name]
+        x = np.full(len(rs), k) + np.linspace(-0.15, 0.15, len(rs))
+        ax1.plot(x, [main_resonance(*curve(r), SMOOTH) for r in rs], "o", ms=4,
+                 color=colours[name], alpha=0.8)
+        ax1.plot(x, [r["f_g"] for r in rs], "x", ms=4, color=colours[name], alpha=0.5)
+        ax1.errorbar(k + 0.3, stats[name]["f_s"], stats[name]["f_s_std"], fmt="s",
                      color="k", ms=4, capsize=3)
     ax1.set_xticks(range(len(names)), names, fontsize=8)
     ax1.set_ylabel("f_g (Hz)")
-    ax1.set_title("main resonance per filling (mean ± s.d.)", fontsize=9)
+    ax1.set_title("main resonance per filling (●) and mean ± s.d.; × raw peak", fontsize=9)
     ax2 = fig.add_subplot(gs[half:, 1])
     for proto, counts in CYCLES.items():
         pts = [(c, stats[f"{proto}@{c}"]) for c in counts if f"{proto}@{c}" in stats]
         if pts:
             c, s = zip(*pts, strict=True)
-            ax2.errorbar(c, [x["f_g"] for x in s], [x["f_g_std"] for x in s], marker="o",
+            ax2.errorbar(c, [x["f_s"] for x in s], [x["f_s_std"] for x in s], marker="o",
                          capsize=3, color=colours[proto],
-                         label=f"{proto} (per {'step' if proto == 'vibrate' else 'set'})")
+                         label=f"{proto} (cycles per {'step' if proto == 'vibrate' else 'set'})")
+            for cc, x in zip(c, s, strict=True):
+                ax2.annotate(f"{x['n']}", (cc, x["f_s"]), textcoords="offset points",
+                             xytext=(5, -10), fontsize=7, color=colours[proto])
     ax2.set_xscale("log")
-    ax2.set_xlabel("cycles per vibration step / compaction set")
+    ax2.xaxis.set_major_formatter(ScalarFormatter())
+    ax2.xaxis.set_minor_formatter(NullFormatter())
+    ax2.set_xticks(sorted({c for cs in CYCLES.values() for c in cs}))
+    ax2.set_xlabel("cycles per vibration step / compaction set (numbers: fillings)")
     ax2.set_ylabel("f_g (Hz)")
     ax2.set_title("convergence in cycle count", fontsize=9)
     if ax2.has_data():
-        ax2.legend(fontsize=8)
+        ax2.legend(fontsize=8, loc="lower right")
     fig.savefig(path, dpi=150, bbox_inches="tight")
     plt.close(fig)
 
