@@ -29,6 +29,18 @@ TANGENTIAL_DAMPING = 1.0
 SETTLE_KE = 1e-8
 SETTLE_FORCE = 1e-2
 
+# the static criterion of a prepared packing (`simulators.dem.static`): the largest net force
+# (and torque / radius) on any grain relative to its weight, the kinetic energy relative to the
+# gravitational potential energy above the floor, and the mass fraction of grains without a
+# contact (none can rest under gravity: they must be settled onto the packing)
+STATIC_FORCE = 1e-4
+STATIC_KINETIC = 1e-10
+STATIC_LONELY = 1e-3
+# whether `prepare` and `make_static` raise `NotStaticError` when the criterion is missed (True)
+# or return the packing with its report (``provenance["static"]["static"]`` False): the
+# engine's poured packings do not reach the force criterion yet (README, "Static packings")
+REQUIRE_STATIC = False
+
 # the cup of the paper: 2.54 cm diameter, 3.07 cm deep
 CUP_RADIUS = paper.CAVITY_RADIUS
 CUP_HEIGHT = paper.CAVITY_DEPTH
