@@ -24,7 +24,7 @@ _EXPORTS = {
     "hertz_normal_stiffness": "analysis.contacts",
 }
 _SUBMODULES = {"beams", "models", "causality", "fits", "contacts", "phasors", "rational",
-               "roots", "resonances", "ringdown", "liquids"}
+               "roots", "resonances", "ringdown", "liquids", "pole_residue", "loaded_bar"}
 
 __all__ = sorted(_EXPORTS) + sorted(_SUBMODULES)
 
