@@ -77,8 +77,11 @@ class Mode:
         return Resonance(self.omega).q
 
     def as_dict(self):
+        """The application's mode dict: f_hz, q, alpha, kind, weight, omega_real/imag and
+        f_hz_err, q_err, alpha_err when predicted."""
         out = {"f_hz": self.f_hz, "q": self.q, "alpha": self.alpha, "kind": self.kind,
-               "weight": self.weight}
+               "weight": self.weight, "omega_real": self.omega.real,
+               "omega_imag": self.omega.imag}
         out.update({f"{k}_err": v for k, v in self.err.items()})
         return out
 
@@ -127,7 +130,7 @@ def bar_modes(cavity_bar, mass, seeds_hz, band_hz, *, drive_position=None,
     peaks = np.array(peaks) / max(peaks)
     top = int(np.argmax(peaks))
     modes = [Mode(z, float(p), "bar-like" if j == top else "grain-like")
-             for j, (z, p) in enumerate(zip(found, peaks)) if p >= min_weight]
+             for j, (z, p) in enumerate(zip(found, peaks, strict=True)) if p >= min_weight]
     return sorted(modes, key=lambda m: m.f_hz)
 
 
@@ -138,14 +141,15 @@ def exact_seeds(band_hz, n=EXACT_SEEDS_PER_BAND, qs=EXACT_SEED_Q):
 
 
 def exact_modes(cavity_bar, mass, band_hz, *, seeds_hz=None, drive_position=None,
-                min_weight=MATCH_WEIGHT):
+                min_weight=MATCH_WEIGHT, n_seeds=EXACT_SEEDS_PER_BAND):
     """The reference: modes of the loaded bar with the exact M̃ (a callable of complex ω).
 
-    Seeds: a grid of the band (:func:`exact_seeds`) plus any given. Returns every mode with
-    weight ≥ `min_weight` (default :data:`MATCH_WEIGHT`, so that the reference also holds
-    the weak modes a prediction may legitimately find).
+    Seeds: a grid of the band (:func:`exact_seeds`, `n_seeds` per Q of
+    :data:`EXACT_SEED_Q`) plus any given (seeds only start Muller; every iterate uses the
+    exact M̃). Returns every mode with weight ≥ `min_weight` (default :data:`MATCH_WEIGHT`,
+    so that the reference also holds the weak modes a prediction may legitimately find).
     """
-    seeds = exact_seeds(band_hz) + list(seeds_hz or [])
+    seeds = exact_seeds(band_hz, n=n_seeds) + list(seeds_hz or [])
     return bar_modes(cavity_bar, mass, seeds, band_hz, drive_position=drive_position,
                      min_weight=min_weight)
 
@@ -198,7 +202,7 @@ def _unresolved_pole(model, freq_hz, z):
     p, r = model.pole_values, model.residue_values
     terms = np.abs(r / (z - p))
     total = abs(complex(model(z)) - model.m_inf) or 1.0
-    for pk, share in zip(p, terms / total):
+    for pk, share in zip(p, terms / total, strict=True):
         if share < POLE_SHARE:
             continue
         f, hw = pk.real / (2 * np.pi), abs(pk.imag) / (2 * np.pi)

@@ -13,7 +13,7 @@ is imposed on the fitted window as a one-sided penalty.
 
 1. AAA (:func:`analysis.rational.continuation`) with rtol = 3 × the noise gives the initial
    poles (upper-half-plane ones reflected, far ones left to m∞ and the mirrors);
-2. pruning: a pole is removed while the χ² it saves (residues refitted by linear least
+2. pruning (before and after step 3, then step 3 again): a pole is removed while the χ² it saves (residues refitted by linear least
    squares) is below the BIC price of its four parameters (4 ln 2n, χ² in units of
    max(1, reduced χ²)): Froissart doublets and poles that only fit noise go;
 3. a full least-squares refinement (poles, residues, m∞) with the passivity penalty; its
@@ -41,6 +41,8 @@ NOISE_FLOOR = 1e-7
 AAA_NOISE_FACTOR = 3.0
 #: Most poles kept from AAA (the nearest to the window's centre).
 MAX_POLES = 20
+#: Rounds of pruning again after the full refinement (poles at their optimum).
+PRUNE_ROUNDS = 3
 #: Rounds of re-estimating the noise from the fit's residual (when it is < half the estimate).
 NOISE_ROUNDS = 2
 #: Initial poles farther than this × the window's half-width from its centre are dropped.
@@ -202,6 +204,29 @@ def _refine(w, y, wt, p, c, n_grid=200):
     return theta, cov, chi2, dof
 
 
+def _fit_poles(w, y, wt, p):
+    """Prune, refine, prune again (steps 2–3 of the module docstring); returns θ, cov, χ², ν."""
+    price = 4 * np.log(2 * w.size)
+    p = _prune(w, y, wt, p)
+    fit_ = _refine(w, y, wt, p, _solve_linear(w, y, wt, p)[0])
+    for _ in range(PRUNE_ROUNDS):
+        theta, _, chi2, dof = fit_
+        k = (theta.size - 1) // 4
+        if k == 0:
+            break
+        p = theta[:k] + 1j * theta[k:2 * k]
+        kept = _prune(w, y, wt, p)
+        if kept.size == k:
+            # the weakest pole, the others re-optimised without it
+            gains = [_solve_linear(w, y, wt, np.delete(p, j))[1] for j in range(k)]
+            kept = np.delete(p, int(np.argmin(gains)))
+        trial = _refine(w, y, wt, kept, _solve_linear(w, y, wt, kept)[0])
+        if (trial[2] - chi2) / max(chi2 / dof, 1.0) >= price:
+            break
+        fit_ = trial
+    return fit_
+
+
 def fit(omega, effective_mass, *, noise=None):
     """Pole–residue model of samples M̃(ω) (rad/s, kg) in their own window (module docstring).
 
@@ -221,15 +246,14 @@ def fit(omega, effective_mass, *, noise=None):
     noise = estimate_relative_noise(y) if noise is None else max(float(noise), NOISE_FLOOR)
     centre, half = 0.5 * (w[0] + w[-1]), 0.5 * (w[-1] - w[0])
     for _ in range(NOISE_ROUNDS):
-        wt = 1.0 / (noise * np.maximum(np.abs(y), 1e-300))
-        p = _prune(w, y, wt, _initial_poles(w, y, noise, centre, half))
-        c, _ = _solve_linear(w, y, wt, p)
-        theta, cov, chi2, dof = _refine(w, y, wt, p, c)
+        # complex noise with E|ε|² = σ²: σ/√2 on each of the real and imaginary parts
+        wt = np.sqrt(2.0) / (noise * np.maximum(np.abs(y), 1e-300))
+        theta, cov, chi2, dof = _fit_poles(w, y, wt, _initial_poles(w, y, noise, centre, half))
         fitted = max(noise * np.sqrt(chi2 / dof), NOISE_FLOOR)
         if fitted > 0.5 * noise:
             break
         noise = fitted
-    k = p.size
+    k = (theta.size - 1) // 4
     return PoleResidueModel(theta[:k] + 1j * theta[k:2 * k],
                             theta[2 * k:3 * k] + 1j * theta[3 * k:4 * k], theta[-1], cov,
                             chi2, dof, (w[0], w[-1]), noise, w.size)

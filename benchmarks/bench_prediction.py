@@ -28,8 +28,8 @@ import numpy as np
 
 from analysis import beams, loaded_bar, rational
 from simulators import dem
-from simulators.media import GranularContinuum
 from simulators.dem.response import linear_response
+from simulators.media import GranularContinuum
 
 #: The paper's bar (§`sec:resbar`) and cavity; empty fundamental and Q of the virtual bar.
 PAPER_BAR = {"length": 0.2032, "width": 0.0381, "thickness": 0.0318, "density": 7830.0,
@@ -98,15 +98,23 @@ def reference(name, mass, key, cb):
     if path.is_file():
         z = np.load(path)
         exact = [loaded_bar.Mode(complex(o), float(wt), str(k))
-                 for o, wt, k in zip(z["omega"], z["weight"], z["kind"])]
+                 for o, wt, k in zip(z["omega"], z["weight"], z["kind"], strict=True)]
         return exact, {n: z[f"m{n}"] for n in POINTS}, float(z["seconds"])
-    samples = {n: mass(2 * np.pi * np.linspace(*SWEEP_HZ, n)) for n in POINTS}
+    spath = path.with_suffix(".samples.npz")
+    if spath.is_file():
+        z = np.load(spath)
+        samples = {n: z[f"m{n}"] for n in POINTS}
+    else:
+        samples = {n: mass(2 * np.pi * np.linspace(*SWEEP_HZ, n)) for n in POINTS}
+        np.savez(spath, **{f"m{n}": v for n, v in samples.items()})
     t = time.perf_counter()
     # seeds: the poles of a fine AAA fit of the exact samples, and a coarse grid (seeds
     # only start Muller, which then uses the exact M̃)
     g = rational.continuation(2 * np.pi * np.linspace(*SWEEP_HZ, POINTS[-1]),
                               samples[POINTS[-1]], method="aaa", rtol=1e-6)
-    seeds = [complex(p) / (2 * np.pi) for p in g.poles() if p.real > 0 and p.imag < 0]
+    lo, hi = loaded_bar.default_band(F0_HZ)
+    seeds = [complex(p) / (2 * np.pi) for p in g.poles()
+             if 0.9 * lo < p.real / (2 * np.pi) < 1.1 * hi and p.imag < 0]
     exact = loaded_bar.exact_modes(cb, mass, loaded_bar.default_band(F0_HZ), n_seeds=8,
                                    seeds_hz=[F0_HZ * (1 - 0.05j)] + seeds)
     seconds = time.perf_counter() - t
@@ -164,7 +172,7 @@ def main(argv=None):
                             cover.append(cov)
                         stats.append((df, dq, sum(p is None for e, p in req), len(c["spurious"]),
                                       len(pred.unresolved), c["ok"], cov, pred.seconds))
-                    s = list(zip(*stats))
+                    s = list(zip(*stats, strict=True))
                     cv = "—" if s[6][0] is None else f"{sum(s[6])}/{len(s[6])}"
                     row = (method, n, level, np.nanmax(s[0]) if not np.all(np.isnan(s[0]))
                            else np.nan, np.nanmax(s[1]) if not np.all(np.isnan(s[1])) else np.nan,

@@ -130,7 +130,8 @@ def plot_bar(scans, path, *, title=None):
 def plot_modes(measured, predicted, path, *, f0_hz=None, title=None):
     """Resonances in the complex plane: Re f against Im f = −α/2π, measured beside predicted.
 
-    Filled markers: bar-like modes; open: grain-like.
+    Filled markers: bar-like modes; open: grain-like. Error bars where a mode carries
+    ``f_hz_err`` / ``alpha_err`` (the prediction's expanded uncertainties).
     """
     fig, ax = plt.subplots(figsize=(7, 5))
     for rows, marker, color, label in ((measured, "o", "tab:blue", "measured"),
@@ -140,6 +141,11 @@ def plot_modes(measured, predicted, path, *, f0_hz=None, title=None):
             ax.plot([r["f_hz"]], [-r["alpha"] / (2 * np.pi)], marker, ms=10 if marker == "o"
                     else 7, color=color, mfc=color if bar_like else "none", mew=1.5,
                     label=label if i == 0 else None)
+            if "f_hz_err" in r or "alpha_err" in r:
+                ax.errorbar([r["f_hz"]], [-r["alpha"] / (2 * np.pi)],
+                            xerr=[r.get("f_hz_err", 0.0)],
+                            yerr=[r.get("alpha_err", 0.0) / (2 * np.pi)], fmt="none",
+                            ecolor=color, elinewidth=1, capsize=3)
     if f0_hz is not None:
         ax.axvline(f0_hz, color="0.5", ls="--", lw=0.8, label=f"empty bar f₀ = {f0_hz:.0f} Hz")
     ax.set_xlabel("Re f (Hz)")

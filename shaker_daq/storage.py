@@ -495,7 +495,8 @@ def write_modes_file(path, prediction):
     """Write a :class:`~shaker_daq.procedures.Prediction` result as a NeXus file.
 
     NXdata ``predicted`` (default) and ``measured``: Im f = −α/2π against Re f, with Q, α and
-    the bar-like / grain-like mark of each mode; the table as JSON.
+    the bar-like / grain-like mark of each mode, and ``f_hz_err``, ``q_err``, ``alpha_err``
+    (expanded uncertainties, k = 2) when the modes carry them; the table as JSON.
     """
     from shaker_daq import __version__
 
@@ -528,6 +529,13 @@ def write_modes_file(path, prediction):
                 "omega": ([complex(r["omega_real"], r["omega_imag"]) for r in rows], "rad/s",
                           "complex resonance ω_R"),
             }
+            for key_, unit in (("f_hz", "Hz"), ("q", ""), ("alpha", "1/s")):
+                if all(f"{key_}_err" in r for r in rows):
+                    cols[f"{key_}_err"] = ([r[f"{key_}_err"] for r in rows], unit,
+                                           f"expanded uncertainty (k = 2) of {key_}")
+            if "alpha_err" in cols:   # NeXus: uncertainties of the signal
+                cols["imag_f_errors"] = ([r["alpha_err"] / (2 * np.pi) for r in rows], "Hz",
+                                         "expanded uncertainty (k = 2) of Im f_R")
             for name, (arr, units, long_name) in cols.items():
                 ds = nx.create_dataset(name, data=np.asarray(arr))
                 ds.attrs["units"] = units

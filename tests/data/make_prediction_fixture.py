@@ -20,6 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import bench_prediction as bench  # noqa: E402
+
 from simulators import dem  # noqa: E402
 from simulators.dem.response import linear_response  # noqa: E402
 

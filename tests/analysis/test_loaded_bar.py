@@ -1,0 +1,142 @@
+"""Loaded-bar modes: the exact-M̃ reference and the prediction from noisy real-axis samples.
+
+The DEM fixture (tests/data/dem_cup300_prediction.npz, made by make_prediction_fixture.py):
+a poured 300-grain cup, its M̃ on 20/100/400 points over 100 Hz–10 kHz and the loaded bar's
+modes solved with the exact M̃ at complex ω.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from analysis import beams, loaded_bar, pole_residue
+from analysis.loaded_bar import Mode
+
+FIXTURE = Path(__file__).resolve().parents[1] / "data" / "dem_cup300_prediction.npz"
+PAPER_BAR = {"length": 0.2032, "width": 0.0381, "thickness": 0.0318, "density": 7830.0,
+             "vc": 5800.0, "vs": 3100.0}
+#: The rig's relative noise on M̃ (measured on the virtual rig; benchmarks/bench_prediction.py).
+RIG_NOISE = 3e-5
+
+
+@pytest.fixture(scope="module")
+def dem():
+    if not FIXTURE.is_file():
+        pytest.skip(f"fixture {FIXTURE} missing (tests/data/make_prediction_fixture.py)")
+    z = np.load(FIXTURE)
+    bar = beams.Bar(**PAPER_BAR, loss_factor=1 / float(z["q0"]))
+    cb = beams.CavityBar(bar, 0.0254 / 2, 0.0307).calibrate_hinge(float(z["f0_hz"]))
+    exact = [Mode(complex(o), float(w), str(k)) for o, w, k in
+             zip(z["omega"], z["weight"], z["kind"], strict=True)]
+    return cb, z, exact
+
+
+def _noisy(m, level, seed):
+    rng = np.random.default_rng(seed)
+    return m + level * np.abs(m) * (rng.standard_normal(m.size)
+                                    + 1j * rng.standard_normal(m.size)) / np.sqrt(2)
+
+
+@pytest.mark.parametrize("n,seed", [(100, 0), (400, 1)])
+def test_dem_prediction_matches_exact_at_rig_noise(dem, n, seed):
+    cb, z, exact = dem
+    f = np.linspace(*z["sweep_hz"], n)
+    pred = loaded_bar.predict_modes(cb, f, _noisy(z[f"m{n}"], RIG_NOISE, seed),
+                                    f0_hz=float(z["f0_hz"]))
+    c = loaded_bar.compare(pred.modes, exact)
+    assert c["ok"], (c, pred.unresolved)
+    required = [(e, p) for e, p in c["pairs"] if e.weight >= loaded_bar.MIN_WEIGHT]
+    assert any(e.kind == "bar-like" for e, _ in required)
+    for e, p in required:
+        # the reported (k = 2) uncertainty covers the true error
+        assert abs(p.f_hz - e.f_hz) <= p.err["f_hz"]
+        assert abs(p.q - e.q) <= p.err["q"]
+
+
+def test_dem_20_points_says_unresolved(dem):
+    cb, z, exact = dem
+    f = np.linspace(*z["sweep_hz"], 20)
+    pred = loaded_bar.predict_modes(cb, f, _noisy(z["m20"], RIG_NOISE, 2),
+                                    f0_hz=float(z["f0_hz"]))
+    assert pred.unresolved, "20 points over 100 Hz–10 kHz cannot resolve the cup's resonances"
+    assert all(u["reason"] for u in pred.unresolved)
+    # whatever is still returned is right within its uncertainty
+    c = loaded_bar.compare(pred.modes, exact)
+    assert not c["spurious"]
+    for e, p in c["pairs"]:
+        if p is not None:
+            assert abs(p.f_hz - e.f_hz) <= p.err["f_hz"]
+
+
+def _oscillators(w):
+    """An analytic passive M̃: static mass 0.15 kg, two damped oscillators (e^(−iωt))."""
+    w = np.asarray(w, complex)
+    out = 0.03
+    for m_k, f_k, q_k in ((0.09, 2600.0, 6.0), (0.03, 3900.0, 12.0)):
+        wk = 2 * np.pi * f_k
+        out = out + m_k * wk**2 / (wk**2 - w**2 - 1j * w * wk / q_k)
+    return out
+
+
+@pytest.fixture(scope="module")
+def bar():
+    b = beams.Bar(**PAPER_BAR, loss_factor=1 / 1004)
+    return beams.CavityBar(b, 0.0254 / 2, 0.0307).calibrate_hinge(3014.0)
+
+
+def test_exact_modes_equal_the_continuation_of_a_rational_medium(bar):
+    # a rational M̃ of degree 4 is reproduced exactly by AAA from noise-free samples: the
+    # modes from the continuation and from the callable must then coincide
+    band = loaded_bar.default_band(3014.0)
+    exact = loaded_bar.exact_modes(bar, _oscillators, band, n_seeds=8)
+    f = np.linspace(100, 10000, 400)
+    pred = loaded_bar.predict_modes(bar, f, _oscillators(2 * np.pi * f), f0_hz=3014.0,
+                                    method="aaa", noise=0.0)
+    assert len(exact) >= 2
+    assert len(pred.modes) == len(exact)
+    for e, p in zip(exact, pred.modes, strict=True):
+        assert abs(p.omega - e.omega) < 1e-7 * abs(e.omega)
+        assert abs(p.weight - e.weight) < 1e-5
+    assert sum(e.kind == "bar-like" for e in exact) == 1
+    assert max(e.weight for e in exact) == 1.0
+
+
+def test_pole_residue_fit_recovers_poles_with_calibrated_covariance():
+    w = 2 * np.pi * np.linspace(1500, 4500, 150)
+    # poles of ω_k²/(ω_k² − ω² − iωω_k/q_k): ω_k(√(1 − 1/4q²) − i/2q)
+    truth = np.array([2 * np.pi * f * (np.sqrt(1 - 0.25 / q**2) - 0.5j / q)
+                      for f, q in ((2600.0, 6.0), (3900.0, 12.0))])
+    inside = []
+    for seed in range(12):
+        y = _noisy(_oscillators(w), 1e-3, seed)
+        model = pole_residue.fit(w, y, noise=1e-3)
+        assert np.all(model.pole_values.imag < 0)
+        # physics: symmetry M̃(−ω*) = M̃*(ω) and passivity Im M̃ ≥ 0 on the window
+        z = 2 * np.pi * (3000 - 200j)
+        assert abs(model(-np.conj(z)) - np.conj(model(z))) < 1e-12 * abs(model(z))
+        assert np.all(model(w).imag > -3e-3 * np.abs(y))
+        assert model.pole_values.size == 2
+        order = np.argsort(model.pole_values.real)
+        p = model.pole_values[order]
+        sd = np.sqrt(np.diag(model.covariance))
+        k = p.size
+        sre, sim = sd[:k][order], sd[k:2 * k][order]
+        inside.append(np.all(np.abs(p.real - truth.real) <= 2 * sre)
+                      and np.all(np.abs(p.imag - truth.imag) <= 2 * sim))
+        assert np.allclose(p, truth, rtol=5e-3)
+    # 2σ boxes on four parameters: ~80 % expected; at least 7 of 12
+    assert sum(inside) >= 7
+
+
+def test_bad_input_is_refused(bar):
+    f = np.linspace(100, 10000, 50)
+    m = _oscillators(2 * np.pi * f)
+    with pytest.raises(ValueError):
+        loaded_bar.predict_modes(bar, f, m[:-1])
+    with pytest.raises(ValueError):
+        loaded_bar.predict_modes(bar, f, m, method="spline")
+    with pytest.raises(ValueError):
+        loaded_bar.predict_modes(bar, f, m, band_hz=(3000, 2000))
+    with pytest.raises(ValueError):
+        pole_residue.fit(f, m * np.nan)
