@@ -276,9 +276,10 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
     Returns
     -------
     BarPrediction. With ``"pole-residue"`` each mode carries expanded uncertainties and a
-    mode is moved to `unresolved` when the samples are coarser than its half-power width or
-    a resonance of M̃ that shapes it is narrower than the sample spacing, or its uncertainty
-    exceeds :data:`MAX_REL_ERR_F` / :data:`MAX_REL_ERR_Q`.
+    mode is moved to `unresolved` when the band (× :data:`analysis.pole_residue.WINDOW_FACTOR`)
+    holds fewer than :data:`analysis.pole_residue.MIN_WINDOW_SAMPLES` samples, a resonance
+    of M̃ that shapes it is narrower than the sample spacing, or its uncertainty exceeds
+    :data:`MAX_REL_ERR_F` / :data:`MAX_REL_ERR_Q`.
     """
     t0 = time.perf_counter()
     f = np.asarray(freq_hz, float)
@@ -317,7 +318,10 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
             md.err = {k: COVERAGE_K * float(np.hypot(u[k], spread[k])) for k in u}
             reason = None
             pole = _unresolved_pole(model, f, md.omega)
-            if pole is not None:
+            if model.widened:
+                reason = (f"fewer than {pole_residue.MIN_WINDOW_SAMPLES} samples of M̃ within "
+                          f"{pole_residue.WINDOW_FACTOR:g} × the band")
+            elif pole is not None:
                 reason = f"M̃'s resonance near {pole:.0f} Hz is narrower than the sampling"
             elif not (md.err["f_hz"] <= MAX_REL_ERR_F * md.f_hz
                       and md.err["q"] <= MAX_REL_ERR_Q * md.q):

@@ -97,6 +97,7 @@ class PoleResidueModel:
         self.noise = float(noise)
         self.n_samples = int(n_samples)
         self.alternatives = []
+        self.widened = False
 
     def __call__(self, omega):
         z = np.asarray(omega, complex)
@@ -170,7 +171,7 @@ def _refine(w, y, wt, p, c, n_grid=200):
 
     def theta_of(x):
         t = x.copy()
-        t[k:2 * k] = -np.exp(x[k:2 * k])
+        t[k:2 * k] = -np.exp(np.minimum(x[k:2 * k], 700.0))
         return t
 
     def fun(x):
@@ -192,7 +193,7 @@ def _refine(w, y, wt, p, c, n_grid=200):
     x0 = np.concatenate([p.real, np.log(np.maximum(-p.imag, 1e-9 * np.abs(p))), c[:k],
                          c[k:2 * k], [c[-1]]])
     sol = scipy.optimize.least_squares(fun, x0, jac=jac, method="lm", x_scale="jac",
-                                       xtol=1e-12, ftol=1e-12, max_nfev=50 * (x0.size + 1))
+                                       xtol=1e-9, ftol=1e-9, max_nfev=20 * (x0.size + 1))
     theta = theta_of(sol.x)
     r_data = sol.fun[:2 * w.size]
     chi2 = float(r_data @ r_data)
@@ -261,24 +262,29 @@ def fit(omega, effective_mass, *, noise=None):
 
 def window(omega, band, factor=WINDOW_FACTOR, min_samples=MIN_WINDOW_SAMPLES):
     """Mask of the samples in `band` (rad/s) widened by `factor` about its centre, widened
-    further until it holds `min_samples` samples (or all of them)."""
+    further until it holds `min_samples` samples (or all of them); and whether it was."""
     w = np.asarray(omega, float)
     centre, half = 0.5 * (band[0] + band[1]), 0.5 * (band[1] - band[0])
+    widened = False
     while True:
         mask = np.abs(w - centre) <= factor * half
         if mask.sum() >= min(min_samples, w.size):
-            return mask
+            return mask, widened
         factor *= 1.25
+        widened = True
 
 
 def fit_windowed(omega, effective_mass, band, *, noise=None):
     """:func:`fit` on the automatic window about `band` (rad/s), with the models of the
-    alternative windows (:data:`ALT_WINDOW_FACTORS`) in ``.alternatives``."""
+    alternative windows (:data:`ALT_WINDOW_FACTORS`) in ``.alternatives``; ``.widened`` is
+    True when the band held too few samples and the window had to be widened."""
     w = np.asarray(omega, float)
     y = np.asarray(effective_mass, complex)
     if noise is None:
         noise = estimate_relative_noise(y)
-    masks = [window(w, band, WINDOW_FACTOR)] + [window(w, band, f) for f in ALT_WINDOW_FACTORS]
+    (mask0, widened), *alts = [window(w, band, f)
+                               for f in (WINDOW_FACTOR, *ALT_WINDOW_FACTORS)]
+    masks = [mask0] + [m for m, _ in alts]
     models = []
     for mask in masks:
         if models and any(np.array_equal(mask, m) for m in masks[:len(models)]):
@@ -287,4 +293,5 @@ def fit_windowed(omega, effective_mass, band, *, noise=None):
         models.append(fit(w[mask], y[mask], noise=noise))
     best = models[0]
     best.alternatives = [m for m in models[1:] if m is not best]
+    best.widened = widened
     return best

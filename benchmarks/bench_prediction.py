@@ -9,7 +9,7 @@ of measured − true M̃ over |M̃|) and 10 × the rig's, over several noise see
 
 Printed: method × N × noise × medium → largest |Δf_R|/f_R and |ΔQ|/Q over the required
 modes (weight ≥ 0.1), modes missed, spurious modes, unresolved modes, whether the reported
-uncertainty covers the error (pole-residue), and time per prediction.
+uncertainty covers the error (pole-residue), and wall and CPU time per prediction.
 
     SHAKER_DAQ_CACHE=/tmp/cache OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3]
 
@@ -41,8 +41,10 @@ RIG_NOISE = 3e-5
 POINTS = (20, 100, 400)
 SWEEP_HZ = (100.0, 10000.0)
 METHODS = ("pole-residue", "aaa", "bulirsch-stoer")
-#: DEM cups: (name, cup_scene arguments): f_g from 1.2 to 5 kHz, 0.1–0.18 kg.
+#: DEM cups: (name, cup_scene arguments): f_g from 1.2 to 5 kHz, 0.1–0.18 kg (the first is
+#: the tests' fixture, tests/data/make_prediction_fixture.py).
 PACKINGS = (
+    ("dem-300-fixture", dict(n_particles=300, seed=5, fill_height=0.02)),
     ("dem-600", dict(n_particles=600, seed=1)),
     ("dem-800-shallow", dict(n_particles=800, seed=2, fill_height=0.018)),
     ("dem-1000", dict(n_particles=1000, seed=3, fill_height=0.025)),
@@ -150,7 +152,7 @@ def main(argv=None):
         print(f"\n{name}: M̃(0) = {m0 * 1e3:.1f} g; exact modes ({t_ref:.0f} s): "
               + "; ".join(f"{e.f_hz:.1f} Hz Q {e.q:.2f} w {e.weight:.2f}" for e in exact))
         print(f"{'method':>15} {'N':>4} {'noise':>7} {'df/f max':>9} {'dQ/Q max':>9} "
-              f"{'miss':>5} {'spur':>5} {'unres':>5} {'ok':>4} {'cover':>6} {'time s':>7}")
+              f"{'miss':>5} {'spur':>5} {'unres':>5} {'ok':>4} {'cover':>6} {'wall s':>7} {'cpu s':>6}")
         for method in METHODS:
             for n in POINTS:
                 f = np.linspace(*SWEEP_HZ, n)
@@ -161,27 +163,31 @@ def main(argv=None):
                         m = samples[n]
                         m = m + level * np.abs(m) * (rng.standard_normal(n)
                                                      + 1j * rng.standard_normal(n)) / np.sqrt(2)
+                        cpu = time.process_time()
                         pred = loaded_bar.predict_modes(cb, f, m, f0_hz=F0_HZ, method=method,
                                                         noise=None)
+                        cpu = time.process_time() - cpu
                         c = loaded_bar.compare(pred.modes, exact)
                         req = [(e, p) for e, p in c["pairs"] if e.weight >= loaded_bar.MIN_WEIGHT]
                         df = max([abs(p.f_hz / e.f_hz - 1) for e, p in req if p] or [np.nan])
                         dq = max([abs(p.q / e.q - 1) for e, p in req if p] or [np.nan])
-                        cov = covered(c["pairs"]) if method == "pole-residue" else None
-                        if cov is not None and any(p for e, p in req):
+                        cov = None
+                        if method == "pole-residue" and any(p for e, p in req):
+                            cov = covered(c["pairs"])
                             cover.append(cov)
                         stats.append((df, dq, sum(p is None for e, p in req), len(c["spurious"]),
-                                      len(pred.unresolved), c["ok"], cov, pred.seconds))
+                                      len(pred.unresolved), c["ok"], cov, pred.seconds, cpu))
                     s = list(zip(*stats, strict=True))
-                    cv = "—" if s[6][0] is None else f"{sum(s[6])}/{len(s[6])}"
+                    cvs = [v for v in s[6] if v is not None]
+                    cv = f"{sum(cvs)}/{len(cvs)}" if cvs else "—"
                     row = (method, n, level, np.nanmax(s[0]) if not np.all(np.isnan(s[0]))
                            else np.nan, np.nanmax(s[1]) if not np.all(np.isnan(s[1])) else np.nan,
                            sum(s[2]), sum(s[3]), sum(s[4]), f"{sum(s[5])}/{len(s[5])}", cv,
-                           np.mean(s[7]))
+                           np.mean(s[7]), np.mean(s[8]))
                     rows.append((name,) + row)
                     print(f"{row[0]:>15} {row[1]:4d} {row[2]:7.0e} {row[3]:9.2e} {row[4]:9.2e} "
                           f"{row[5]:5d} {row[6]:5d} {row[7]:5d} {row[8]:>4} {row[9]:>6} "
-                          f"{row[10]:7.2f}", flush=True)
+                          f"{row[10]:7.2f} {row[11]:6.2f}", flush=True)
     if cover:
         print(f"\nuncertainty (k = {loaded_bar.COVERAGE_K:g}) covers the error in "
               f"{sum(cover)}/{len(cover)} = {np.mean(cover):.0%} of the pole-residue cases "
