@@ -7,8 +7,12 @@ overrides them, and flags given on the command line override both. Keys are the 
 names with ``-`` or ``_`` (``start = 100``, ``plan = "log"``, ``sample_rate_hz = 51200``).
 
 Exit codes: 0 complete; 1 the run failed (instrument fault, timeout, lost connection); 2 bad
-input (refused before any instrument moved); 3 aborted (operator or safety interlock);
-4 a file that cannot be read.
+input (refused before any instrument moved); 3 aborted (operator, SIGINT/SIGTERM or safety
+interlock); 4 a file that cannot be read.
+
+While a run goes, SIGINT (Ctrl-C) and SIGTERM ask its :class:`~shaker_daq.control.RunControl`
+to abort: the run stops between points, switches the outputs off and marks its file
+``aborted`` (exit 3).
 """
 
 import os
@@ -20,16 +24,29 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
+import tempfile  # noqa: E402
 import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
+
+from shaker_daq.control import Aborted, RunControl, abort_on_signals  # noqa: E402
+from shaker_daq.plans import AdaptivePlan, LinearPlan, make_plan  # noqa: E402
+from simulators.scenes import SCENES as SCENE_REGISTRY  # noqa: E402
+
+# The commands import the station, the procedures and the reports when they run (below):
+# `shaker-daq --help` and every refusal of bad input then take 0.2 s instead of 4 s (the
+# virtual rig, the instruments' stack, h5py and matplotlib; measured on this machine).
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ABORTED, EXIT_FILE = 0, 1, 2, 3, 4
 STATUS_EXIT = {"complete": EXIT_OK, "failed": EXIT_FAILED, "aborted": EXIT_ABORTED,
                "running": EXIT_FAILED}
 
-SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
-PANEL_SCENES = ("empty", "liquid", "viscous", "granular")  # the panel's own list
+#: Scenes of the virtual rig (:data:`simulators.scenes.SCENES`); the panel offers the quick
+#: ones (no long one-off build at first use), the demo the granular ones.
+SCENES = tuple(SCENE_REGISTRY)
+PANEL_SCENES = tuple(n for n, s in SCENE_REGISTRY.items() if s.quick)
+DEMO_SCENES = tuple(n for n, s in SCENE_REGISTRY.items() if s.grains)
 
 
 class UsageError(Exception):
@@ -54,10 +71,11 @@ def _plan_options(p, start, stop, points, plan="lin"):
                         "refinement of each resonance to 10 points per half-power width")
     g.add_argument("--start", type=float, default=start, help="start frequency, Hz")
     g.add_argument("--stop", type=float, default=stop, help="stop frequency, Hz")
-    g.add_argument("--points", type=int, default=points, help="number of points (coarse "
-                   "points for adaptive)")
+    g.add_argument("--points", type=int, default=None, help=f"number of points (coarse "
+                   f"points for adaptive; default {points})")
     g.add_argument("--step", type=float, default=None,
                    help="step in Hz for a lin plan (instead of --points)")
+    p.set_defaults(default_points=points)
 
 
 def _run_options(p):
@@ -104,7 +122,7 @@ def build_parser():
                                     "sweep, bar scans, ring-downs, prediction vs measurement")
     p.add_argument("--out", default="demo-out", help="output folder (HDF5 files, PNG plots)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--scene", choices=("granular", "granular-dem"), default="granular",
+    p.add_argument("--scene", choices=DEMO_SCENES, default="granular",
                    help="granular: the analytic column; granular-dem: the DEM packing (the "
                         "first run prepares it, ~10 min, and builds its reduced model, ~1-2 min; "
                         "both are cached)")
@@ -118,8 +136,9 @@ def build_parser():
     _run_options(p)
     p.add_argument("--cup-mass", type=float, default=None,
                    help="M_c in kg (default: run an empty-cup calibration first)")
-    p.add_argument("--calibration-points", type=int, default=100,
-                   help="points of the empty-cup calibration")
+    p.add_argument("--calibration-points", type=int, default=None,
+                   help="points of the empty-cup calibration (default 100; it is stored in "
+                        "the sweep's file, entry /calibration)")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
 
@@ -151,6 +170,10 @@ def build_parser():
 
     p = sub.add_parser("resume", help="continue an incomplete run from its first missing point")
     p.add_argument("file", help="HDF5 run file")
+    p.add_argument("--max-drive", type=float, default=None,
+                   help="new interlock limit: max drive, Vpp (recorded in the file)")
+    p.add_argument("--max-accel", type=float, default=None,
+                   help="new interlock limit: max acceleration amplitude, m/s^2 (recorded)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
@@ -169,12 +192,21 @@ def build_parser():
 # -------------------------------------------------------------------------------------------
 def _load_config(path, command, parser):
     try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+        data = tomllib.loads(Path(path).read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise UsageError(f"--config: no such file {path!r}.") from None
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"--config {path}: not a UTF-8 TOML file (byte {exc.start} is not "
+                         "UTF-8).") from None
+    except OSError as exc:
+        raise UsageError(f"--config {path}: cannot read it ({exc.strerror or exc}).") from None
     except tomllib.TOMLDecodeError as exc:
         raise UsageError(f"--config {path}: not valid TOML ({exc}).") from None
+    tables = sorted(k for k, v in data.items() if isinstance(v, dict) and k not in COMMANDS)
+    if tables:
+        raise UsageError(f"--config {path}: unknown table(s) "
+                         f"{', '.join(f'[{t}]' for t in tables)}; a table is named after a "
+                         f"command: {', '.join(f'[{c}]' for c in COMMANDS)}.")
     values = {k: v for k, v in data.items() if not isinstance(v, dict)}
     values.update(data.get(command, {}) or {})
     return {k.replace("-", "_"): v for k, v in values.items()}
@@ -223,7 +255,7 @@ def _check_config_value(path, key, value, action):
 
 
 def _station(args):
-    from shaker_daq.procedures import Station
+    from shaker_daq.station import Station
 
     if bool(args.generator) != bool(args.acquisition):
         raise UsageError("give both --generator and --acquisition for real instruments "
@@ -239,8 +271,6 @@ def _station(args):
 
 
 def _prompt_operator(action):
-    from shaker_daq.procedures import Aborted
-
     text = {"empty": "Empty the cup and the bar's cavity", "fill": "Fill the cup and the "
             "bar's cavity with the sample"}.get(action, action)
     try:
@@ -251,20 +281,26 @@ def _prompt_operator(action):
 
 
 def _plan(args):
-    from shaker_daq.plans import make_plan
-    from shaker_daq.procedures import _generator_range
+    from shaker_daq.engine import _generator_range
 
+    if args.step is not None:
+        if args.plan != "lin":
+            raise UsageError(f"--step is for --plan lin (got --plan {args.plan}); give "
+                             "--points instead.")
+        if args.points is not None:
+            raise UsageError(f"--points {args.points} and --step {args.step:g} conflict: give "
+                             "one of them.")
+    points = args.points if args.points is not None else (
+        None if args.step is not None else args.default_points)
     try:
-        plan = make_plan(args.plan, args.start, args.stop,
-                         None if (args.step is not None and args.plan == "lin") else args.points,
-                         step_hz=args.step)
+        plan = make_plan(args.plan, args.start, args.stop, points, step_hz=args.step)
         return plan.check_range(*_generator_range())
     except ValueError as exc:
         raise UsageError(f"bad plan: {exc}") from None
 
 
 def _settings(args, **extra):
-    from shaker_daq.procedures import Settings
+    from shaker_daq.settings import Settings
 
     try:
         return Settings(amplitude_vpp=args.amplitude, averages=args.averages,
@@ -277,8 +313,6 @@ def _settings(args, **extra):
 
 def _sample(args):
     """NXsample fields from the flags, checked (call before any instrument moves)."""
-    import math
-
     fields = {"name": args.sample_name, "mass": args.sample_mass, "grain_mass": args.grain_mass,
               "fill_height": args.fill_height, "preparation_protocol": args.protocol,
               "relative_humidity": args.humidity, "temperature": args.temperature}
@@ -296,6 +330,16 @@ def _sample(args):
     return {k: v for k, v in fields.items() if v is not None}
 
 
+def _probe_folder(flag, path, folder):
+    """Create and remove a file in `folder` (the only sure test that it can be written)."""
+    try:
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".shaker-daq-probe-"):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{flag} {path}: cannot write in {folder} "
+                         f"({exc.strerror or exc}).") from None
+
+
 def _outputs(args, *paths):
     """Refuse output files that cannot be written or would replace a run (before any I/O)."""
     for path in map(Path, paths):
@@ -304,8 +348,7 @@ def _outputs(args, *paths):
         folder = path.parent
         if not folder.is_dir():
             raise UsageError(f"--out {path}: no folder {folder}; create it first.")
-        if not os.access(folder, os.W_OK):
-            raise UsageError(f"--out {path}: cannot write in {folder} (permission denied).")
+        _probe_folder("--out", path, folder)
         if path.exists() and not args.overwrite:
             raise UsageError(f"--out {path} exists (an earlier run); give another --out, "
                              f"continue it with `shaker-daq resume {path}`, or add --overwrite.")
@@ -318,39 +361,20 @@ def _contents(args, default):
 
 
 def _report(result, echo=print):
+    from shaker_daq.report import print_results
+
+    pre = result.extra.get("prelude")
+    if pre is not None:
+        _report(pre, echo)
+        if not pre.ok:
+            return STATUS_EXIT.get(pre.status, EXIT_FAILED)
     echo(f"{result.procedure}: {result.status}"
          + (f" — {result.message}" if result.message else "")
          + f" ({result.n_points} points, {result.wall_time_s:.1f} s)"
          + (f" -> {result.path}" if result.path else ""))
     if result.ok:
-        _print_results(result.procedure, result.results, echo)
+        print_results(result.procedure, result.results, echo)
     return STATUS_EXIT.get(result.status, EXIT_FAILED)
-
-
-def _print_results(procedure, res, echo=print):
-    if "cup_mass" in res and procedure == "EmptyCupCalibration":
-        echo(f"  M_c = {res['cup_mass'] * 1e3:.4f} g (std {res['cup_mass_std'] * 1e3:.2g} g)")
-    if procedure == "CupSweep":
-        echo(f"  M̃(ω→0) = {res['low_frequency_mass'] * 1e3:.3f} g at "
-             f"{res['low_frequency_hz']:.0f} Hz; peak |M̃| = {res['peak_abs_mass'] * 1e3:.2f} g "
-             f"at {res['peak_hz']:.0f} Hz; passive fraction {res['passive_fraction']:.3f}")
-    hp = res.get("half_power")
-    if hp:
-        echo(f"  half power: f_R = {hp['f_hz']:.3f} Hz, Q = {hp['q']:.1f}")
-    elif "half_power_error" in res:
-        echo(f"  half power: not resolved ({res['half_power_error']})")
-    if "resonances_error" in res:
-        echo(f"  complex resonances: none found ({res['resonances_error']})")
-    for r in res.get("resonances", []) or []:
-        echo(f"  resonance: f_R = {r['f_hz']:.3f} Hz, Q = {r['q']:.2f}, "
-             f"alpha = {r['alpha']:.3f} 1/s" + (f" ({r['kind']})" if r.get("kind") else ""))
-    if "alpha_scan" in res:
-        echo(f"  ring-down alpha = {res['alpha']:.3f} 1/s vs scan pi f/Q = "
-             f"{res['alpha_scan']:.3f} 1/s (ratio {res['alpha_ratio']:.4f})")
-    if "analysis_error" in res:
-        echo(f"  analysis failed: {res['analysis_error']}")
-    for text in res.get("warnings", []) or []:
-        echo(f"  warning: {text}")
 
 
 def _dem_log(scene):
@@ -374,8 +398,7 @@ def cmd_demo(args):
     except OSError as exc:
         raise UsageError(f"--out {args.out}: cannot create the output folder "
                          f"({exc.strerror or exc}).") from None
-    if not os.access(args.out, os.W_OK):
-        raise UsageError(f"--out {args.out}: cannot write in this folder (permission denied).")
+    _probe_folder("--out", args.out, args.out)
 
     def echo(*a):  # flushed: stage lines keep their order beside stderr in a piped log
         print(*a, flush=True)
@@ -387,37 +410,31 @@ def cmd_demo(args):
 
 
 def cmd_sweep(args):
-    from shaker_daq.plans import LinearPlan
-    from shaker_daq.procedures import CupSweep, EmptyCupCalibration
+    from shaker_daq.cup import CupSweep
 
     plan = _plan(args)
     settings = _settings(args)
     sample = _sample(args)
-    if args.calibration_points < 2:
-        raise UsageError(f"--calibration-points must be at least 2, got "
-                         f"{args.calibration_points}.")
+    if args.cup_mass is not None and args.calibration_points is not None:
+        raise UsageError(f"--cup-mass {args.cup_mass:g} and --calibration-points "
+                         f"{args.calibration_points} conflict: a sweep either uses M_c or "
+                         "measures it first.")
+    n_cal = 100 if args.calibration_points is None else args.calibration_points
+    if n_cal < 2:
+        raise UsageError(f"--calibration-points must be at least 2, got {n_cal}.")
     out = args.out or "sweep.h5"
-    cal_out = str(Path(out).with_name(Path(out).stem + "_empty_cup.h5"))
-    _outputs(args, out, *([cal_out] if args.cup_mass is None else []))
+    _outputs(args, out)
+    cal = None if args.cup_mass is not None else LinearPlan(*plan.bounds, n_cal)
     with _station(args) as st:
-        cup_mass = args.cup_mass
-        if cup_mass is None:
-            cal = EmptyCupCalibration(st, LinearPlan(plan.bounds[0], plan.bounds[1],
-                                                     args.calibration_points),
-                                      settings=settings, out=cal_out,
-                                      progress=not args.no_progress).run()
-            code = _report(cal)
-            if code:
-                return code
-            cup_mass = cal.results["cup_mass"]
-        proc = CupSweep(st, plan, cup_mass=cup_mass, settings=settings, out=out,
-                        contents=_contents(args, "fill"), progress=not args.no_progress,
-                        sample=sample)
+        proc = CupSweep(st, plan, cup_mass=args.cup_mass, calibration=cal, settings=settings,
+                        out=out, contents=_contents(args, "fill"),
+                        progress=not args.no_progress, sample=sample, control=args.control,
+                        overwrite=args.overwrite)
         return _report(proc.run())
 
 
 def cmd_bar_scan(args):
-    from shaker_daq.procedures import BarScan
+    from shaker_daq.bar import BarScan
 
     plan = _plan(args)
     settings = _settings(args)
@@ -427,13 +444,12 @@ def cmd_bar_scan(args):
     with _station(args) as st:
         proc = BarScan(st, plan, settings=settings, out=out,
                        contents=_contents(args, None), progress=not args.no_progress,
-                       sample=sample)
+                       sample=sample, control=args.control, overwrite=args.overwrite)
         return _report(proc.run())
 
 
 def cmd_ringdown(args):
-    from shaker_daq.plans import AdaptivePlan
-    from shaker_daq.procedures import BarScan, RingDown
+    from shaker_daq.bar import RingDown
 
     settings = _settings(args)
     sample = _sample(args)
@@ -443,101 +459,23 @@ def cmd_ringdown(args):
                         ("--duration", args.duration)):
         if value is not None and not (value > 0 and value != float("inf")):
             raise UsageError(f"{flag} must be a positive finite number, got {value}.")
+    if args.q_scan is not None and args.frequency is None:
+        raise UsageError(f"--q-scan {args.q_scan:g} needs --frequency (without it, a bar scan "
+                         "finds the frequency and its Q).")
     out = args.out or "ringdown.h5"
-    scan_out = str(Path(out).with_name(Path(out).stem + "_scan.h5"))
-    _outputs(args, out, *([scan_out] if args.frequency is None else []))
+    _outputs(args, out)
     with _station(args) as st:
-        f, q = args.frequency, args.q_scan
-        contents = _contents(args, None)
-        if f is None:
-            scan = BarScan(st, AdaptivePlan(2500.0, 3500.0), settings=settings,
-                           contents=contents, out=scan_out,
-                           progress=not args.no_progress).run()
-            code = _report(scan)
-            if code:
-                return code
-            if not scan.results.get("resonances"):
-                print("no resonance found in 2.5–3.5 kHz; give --frequency", file=sys.stderr)
-                return EXIT_FAILED
-            best = max(scan.results["resonances"], key=lambda r: r.get("peak_power", 0))
-            f, q = best["f_hz"], best["q"]
-            contents = None
         try:
-            proc = RingDown(st, f, q_scan=q, duration_s=args.duration, n_modes=args.modes,
-                            settings=settings, out=out, contents=contents,
-                            sample=sample)
+            proc = RingDown(st, args.frequency, q_scan=args.q_scan, duration_s=args.duration,
+                            n_modes=args.modes,
+                            scan=AdaptivePlan(2500.0, 3500.0) if args.frequency is None
+                            else None, settings=settings, out=out,
+                            contents=_contents(args, None), sample=sample,
+                            progress=not args.no_progress, control=args.control,
+                            overwrite=args.overwrite)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         return _report(proc.run())
-
-
-def analyze_file(path):
-    """Summary of a run file (dict): status, points, resonances (f_hz, q, alpha), M̃ summary."""
-    import numpy as np
-
-    from shaker_daq.storage import read_run
-
-    if Path(path).name == "prediction.h5" or _is_prediction(path):
-        return _analyze_prediction(path)
-    data = read_run(path)
-    out = {"file": str(path), "procedure": data.procedure, "status": data.status,
-           "message": data.message, "points": data.n_points, "plan": data.plan}
-    pts = data.points
-    if data.n_points and data.procedure == "EmptyCupCalibration" and "mass_total" in pts:
-        # F/a of the empty cup: M_c, frequency independent (no contents: no M̃ to summarise)
-        f, m = pts["frequency"], np.asarray(pts["mass_total"])
-        m_c = float(np.mean(m.real))
-        out["cup_mass"] = m_c
-        out["calibration"] = {
-            "f_min_hz": float(f.min()), "f_max_hz": float(f.max()), "cup_mass": m_c,
-            "cup_mass_std": float(np.std(m.real)),
-            "max_relative_deviation": float(np.max(np.abs(m - m_c)) / m_c), "units": "kg"}
-    elif data.n_points and "effective_mass" in pts:
-        f = pts["frequency"]
-        m = pts["effective_mass"]
-        o = np.argsort(f)
-        f, m = f[o], m[o]
-        k = int(np.argmax(np.abs(m)))
-        out["effective_mass"] = {
-            "f_min_hz": float(f[0]), "f_max_hz": float(f[-1]),
-            "low_frequency_M1": float(m[0].real), "peak_hz": float(f[k]),
-            "peak_abs": float(abs(m[k])), "max_M2": float(m.imag.max()),
-            "passive_fraction": float(np.mean(m.imag >= -1e-3 * np.abs(m))),
-            "cup_mass": float(data.settings.get("extra", {}).get("cup_mass", 0.0)),
-            "units": "kg"}
-    if data.n_points >= 5 and "accel_ref" in pts:
-        from shaker_daq.procedures import analyse_bar
-
-        out.update(analyse_bar(pts["frequency"], pts["accel_ref"]))
-    if data.procedure == "RingDown" and data.results:
-        out["ringdown"] = {k: data.results[k] for k in
-                           ("f_hz", "q", "alpha", "alpha_scan", "alpha_ratio")
-                           if k in data.results}
-        out["resonances"] = data.results.get("resonances", [])
-    return out
-
-
-def _is_prediction(path):
-    import h5py
-
-    try:
-        with h5py.File(path, "r") as h5:
-            return "entry" in h5 and "predicted" in h5["entry"] and "points" not in h5["entry"]
-    except OSError:
-        return False
-
-
-def _analyze_prediction(path):
-    import h5py
-
-    with h5py.File(path, "r") as h5:
-        res = h5["entry"]["results"]
-        pred = json.loads(res["prediction_json"].asstr()[()])
-        table = json.loads(res["table_json"].asstr()[()])
-    return {"file": str(path), "procedure": "Prediction", "status": "complete",
-            "resonances": pred.get("predicted", []), "measured": pred.get("measured", []),
-            "f0_hz": pred.get("f0_hz"), "q0": pred.get("q0"), "hinge": pred.get("hinge"),
-            "i1": pred.get("i1"), "table": table}
 
 
 def _unreadable(command, path, exc):
@@ -548,11 +486,14 @@ def _unreadable(command, path, exc):
         why = "no such file; check the path"
     elif p.is_dir():
         why = "it is a folder; give one of the .h5 files in it"
-    elif "lock" in text:
+    elif "unable to lock file" in text.lower():
         why = ("another process has it open (a run still in progress?); wait for it or set "
                "HDF5_USE_FILE_LOCKING=FALSE to read it anyway")
     elif "signature not found" in text:
         why = "not an HDF5 file; give a .h5 file written by shaker-daq"
+    elif isinstance(exc, (OSError, KeyError)):
+        detail = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
+        why = f"damaged or truncated HDF5 file ({detail})"
     else:
         why = text.strip().splitlines()[0] if text.strip() else type(exc).__name__
     print(f"shaker-daq {command}: cannot read {path}: {why}", file=sys.stderr)
@@ -560,6 +501,8 @@ def _unreadable(command, path, exc):
 
 
 def cmd_analyze(args):
+    from shaker_daq.report import analyze_file, plot_file, print_summary
+
     try:
         summary = analyze_file(args.file)
     except (OSError, KeyError, ValueError) as exc:
@@ -567,38 +510,14 @@ def cmd_analyze(args):
     if args.json:
         print(json.dumps(summary, indent=1, default=str))
     else:
-        print(f"{summary['file']}: {summary['procedure']} — {summary['status']}"
-              + (f" ({summary['message']})" if summary.get("message") else "")
-              + (f", {summary['points']} points" if "points" in summary else ""))
-        if "effective_mass" in summary:
-            em = summary["effective_mass"]
-            print(f"  M̃: {em['f_min_hz']:.0f}–{em['f_max_hz']:.0f} Hz, M1(low f) = "
-                  f"{em['low_frequency_M1'] * 1e3:.3f} g, peak |M̃| = {em['peak_abs'] * 1e3:.2f} "
-                  f"g at {em['peak_hz']:.0f} Hz, passive fraction "
-                  f"{em['passive_fraction']:.3f}")
-        if "calibration" in summary:
-            cal = summary["calibration"]
-            print(f"  M_c = {cal['cup_mass'] * 1e3:.4f} g (std {cal['cup_mass_std'] * 1e3:.2g} g"
-                  f", max deviation {cal['max_relative_deviation']:.2%} over "
-                  f"{cal['f_min_hz']:.0f}–{cal['f_max_hz']:.0f} Hz)")
-        if summary.get("procedure") == "Prediction":
-            print(f"  empty bar f0 = {summary['f0_hz']:.2f} Hz, Q0 = {summary['q0']:.1f}; hinge "
-                  f"xi = {summary['hinge']:.6g}, I1 = {summary['i1']:.3f}; predicted modes:")
-        _print_results("", {k: v for k, v in summary.items()
-                            if k in ("half_power", "half_power_error", "resonances",
-                                     "resonances_error", "warnings")})
-        if "ringdown" in summary and "alpha_scan" in summary["ringdown"]:
-            _print_results("", summary["ringdown"])
-        if summary.get("table"):
-            from shaker_daq.procedures import format_table
-            print(format_table(summary["table"]))
+        print_summary(summary)
     if args.plot:
         if summary.get("points") == 0:
             print(f"shaker-daq analyze: no plot: {args.file} holds no points (status "
                   f"{summary['status']}).", file=sys.stderr)
         else:
             try:
-                _plot_file(args.file, args.plot)
+                plot_file(args.file, args.plot)
             except Exception as exc:  # noqa: BLE001 - the summary above still stands
                 print(f"shaker-daq analyze: cannot plot {args.file}: {type(exc).__name__}: "
                       f"{exc}", file=sys.stderr)
@@ -606,52 +525,37 @@ def cmd_analyze(args):
     return EXIT_OK if summary["status"] == "complete" else STATUS_EXIT.get(summary["status"], 1)
 
 
-def _plot_file(path, png):
-    import h5py
-
-    from shaker_daq import plots
-    from shaker_daq.procedures import analyse_bar
-    from shaker_daq.storage import read_run
-
-    if _is_prediction(path):
-        s = _analyze_prediction(path)
-        plots.plot_modes(s["measured"], s["resonances"], png, f0_hz=s["f0_hz"])
-        print(f"wrote {png}")
-        return
-    data = read_run(path)
-    if data.procedure == "RingDown":
-        with h5py.File(path, "r") as h5:
-            ring = h5["entry"].get("ringdown_plot")
-            if ring is None:
-                raise ValueError(f"{path} holds no ring-down record (status {data.status}).")
-            t, x = ring["time"][()], ring["accel_bar"][()]
-        plots.plot_ringdown(t, x, png, fit=data.results or None,
-                            title=f"Ring-down at {data.plan['frequencies_hz'][0]:.1f} Hz")
-    elif "effective_mass" in data.points:
-        plots.plot_cup(data.points, png, cup_mass=data.settings.get("extra", {}).get("cup_mass"))
-    elif "accel_ref" in data.points:
-        res = analyse_bar(data.points["frequency"], data.points["accel_ref"])
-        plots.plot_bar([(Path(path).stem, data.points, res)], png)
-    print(f"wrote {png}")
-
-
 def cmd_resume(args):
-    from shaker_daq.procedures import resume
+    from shaker_daq.report import is_prediction_file
+    from shaker_daq.resume import resume
     from shaker_daq.storage import read_run
 
-    if _is_prediction(args.file):
+    if is_prediction_file(args.file):
         print(f"{args.file} holds a prediction (complete, not a run); nothing to resume.")
         return EXIT_OK
     try:
         data = read_run(args.file)
     except (OSError, KeyError, ValueError) as exc:
         return _unreadable("resume", args.file, exc)
-    if data.status == "complete":
+    last = data.stages[-1]
+    if data.status == "complete" and data.entry == last["entry"]:
         print(f"{args.file} is already complete ({data.n_points} points); nothing to do.")
         return EXIT_OK
-    print(f"resuming {data.procedure} in {args.file}: {data.n_points} points done, status "
-          f"{data.status}" + (f" ({data.message})" if data.message else ""))
-    return _report(resume(args.file, progress=not args.no_progress))
+    if data.status == "complete":
+        print(f"resuming {args.file}: {data.procedure} complete, {last['procedure']} next")
+    else:
+        print(f"resuming {data.procedure} in {args.file}: {data.n_points} points done, status "
+              f"{data.status}" + (f" ({data.message})" if data.message else ""))
+    limits = {"max_accel": args.max_accel, "max_drive_vpp": args.max_drive}
+    for flag, value in (("--max-accel", args.max_accel), ("--max-drive", args.max_drive)):
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{flag} must be a positive finite number, got {value}.")
+    try:
+        result = resume(args.file, progress=not args.no_progress, control=args.control,
+                        **limits)
+    except ValueError as exc:
+        raise UsageError(f"resume {args.file}: {exc}") from None
+    return _report(result)
 
 
 def cmd_panel(args):
@@ -670,6 +574,10 @@ COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
             "panel": cmd_panel}
 
 
+#: Commands that run procedures: SIGINT and SIGTERM abort them cleanly.
+RUN_COMMANDS = ("sweep", "bar-scan", "ringdown", "resume")
+
+
 def main(argv=None):
     """Entry point of ``shaker-daq``; returns the exit code."""
     try:
@@ -677,6 +585,10 @@ def main(argv=None):
         if args.command is None:
             parser.print_help()
             return EXIT_OK
+        args.control = RunControl()
+        if args.command in RUN_COMMANDS:
+            with abort_on_signals(args.control):
+                return COMMANDS[args.command](args)
         return COMMANDS[args.command](args)
     except (UsageError, ValueError) as exc:
         # ValueErrors escaping a command come from validation before any instrument moved

@@ -16,13 +16,14 @@ from __future__ import annotations
 import pyvisa
 
 from .faults import Faults
+from .scenes import SCENES as _REGISTRY
+from .scenes import make_lab
 from .visa_library import RigVisaLibrary
 
 __all__ = ["Rig", "open_rig", "SCENES"]
 
-#: Scene names accepted by :func:`open_rig`.
-SCENES = ("empty", "liquid", "viscous", "granular", "granular-dem")
-_LAB_KEYS = ("noise", "cup", "shaker", "bar", "sensors", "clock")
+#: Scene names accepted by :func:`open_rig` (the registry is :data:`simulators.scenes.SCENES`).
+SCENES = tuple(_REGISTRY)
 
 
 class Rig:
@@ -37,16 +38,17 @@ class Rig:
     resource_manager : pyvisa.ResourceManager
         Opens :attr:`addresses` with plain pyvisa or the drivers.
     addresses : dict
-        ``{"generator": ..., "acquisition": ...}`` VISA resource names.
+        ``{"generator": ..., "scope": ..., "acquisition": ...}`` VISA resource names (the
+        acquisition is the invented DAQ, kept until the procedures move to the scope).
     faults : Faults
         Fault injection (``rig.faults.inject("timeout", after_commands=3)``).
     """
 
-    def __init__(self, lab, *, read_mode: str = "whole", timeouts: str = "virtual"):
+    def __init__(self, lab, *, timeouts: str = "virtual", wiring=None):
         self.lab = lab
         self.faults = Faults()
-        self.library = RigVisaLibrary.create(lab, faults=self.faults, read_mode=read_mode,
-                                             timeouts=timeouts)
+        self.library = RigVisaLibrary.create(lab, faults=self.faults, timeouts=timeouts,
+                                             wiring=wiring)
         self.resource_manager = pyvisa.ResourceManager(self.library)
         self.addresses = self.library.addresses()
         self._closed = False
@@ -57,7 +59,8 @@ class Rig:
         return self.lab.clock
 
     def instrument(self, role: str):
-        """The simulated instrument (:class:`~simulators.visa_library.SimInstrument`)."""
+        """The simulated instrument (:class:`~simulators.visa_library.SimInstrument`; its
+        ``.twin`` holds the state)."""
         return self.library.instrument(role)
 
     def transcript(self, role: str) -> list:
@@ -88,22 +91,11 @@ class Rig:
 def _make_lab(scene: str, seed: int, **params):
     if scene not in SCENES:
         raise ValueError(f"`scene` must be one of {SCENES}, got {scene!r}.")
-    if scene == "granular-dem":
-        from .dem.medium import DEMMedium, default_dem_medium  # issue 6
-        from .lab import Lab
-
-        lab_kw = {k: params.pop(k) for k in _LAB_KEYS if k in params}
-        packing = params.pop("packing", None)
-        medium = (DEMMedium(packing, **params) if packing is not None
-                  else default_dem_medium(seed=seed, **params))
-        return Lab(seed=seed, medium=medium, **lab_kw)
-    from .scenes import make_lab
-
     return make_lab(scene, seed=seed, **params)
 
 
-def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str = "whole",
-             timeouts: str = "virtual", **params) -> Rig:
+def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, timeouts: str = "virtual",
+             wiring=None, **params) -> Rig:
     """Open the virtual rig.
 
     Parameters
@@ -115,10 +107,12 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str
     lab : object, optional
         Use this lab instead of building one from `scene` (then `scene`, `seed` and
         `params` are ignored).
-    read_mode : {"whole", "stock"}
-        Whole-buffer reads (fast) or pyvisa-sim's byte-per-loop read.
     timeouts : {"virtual", "wall"}
         A read with no reply advances the virtual clock (default) or really waits.
+    wiring : dict, optional
+        Scope input -> (lab channel, conditioner gain), as cabled; default
+        :data:`simulators.infiniivision.DEFAULT_WIRING` (force, accel_a, accel_b, accel_bar,
+        gain 1).
     **params
         ``noise``, ``cup``, ``shaker``, ``bar``, ``sensors``, ``clock`` go to
         :class:`simulators.lab.Lab`; the rest to the scene's medium (see
@@ -131,4 +125,4 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str
     """
     if lab is None:
         lab = _make_lab(scene, seed, **params)
-    return Rig(lab, read_mode=read_mode, timeouts=timeouts)
+    return Rig(lab, timeouts=timeouts, wiring=wiring)

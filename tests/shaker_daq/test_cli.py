@@ -1,6 +1,7 @@
 """The ``shaker-daq`` command line: exit codes, TOML config, analyze, errors that say what to fix."""
 
 import json
+import math
 
 import pytest
 
@@ -17,7 +18,7 @@ def test_no_command_prints_help(capsys):
     (["sweep", "--start", "-5", "--stop", "100"], "positive frequency"),
     (["sweep", "--start", "nan", "--stop", "100"], "NaN"),
     (["sweep", "--points", "0", "--cup-mass", "0.15"], "`points` must be at least 2"),
-    (["bar-scan", "--plan", "lin", "--start", "100", "--stop", "3e7"],
+    (["bar-scan", "--plan", "lin", "--start", "100", "--stop", "4e7"],
      "outside the generator's range"),
     (["sweep", "--amplitude", "9", "--max-drive", "5", "--cup-mass", "0.1"], "max_drive_vpp"),
     (["sweep", "--generator", "TCPIP0::x::INSTR"], "give both --generator and --acquisition"),
@@ -52,9 +53,10 @@ def test_bar_scan_and_analyze_resonances(tmp_path, capsys):
     (res,) = summary["resonances"]
     assert set(res) >= {"f_hz", "q", "alpha"}
     # the paper's empty bar: 3014 Hz, Q 1004, α = π f/Q ≈ 9.4 1/s
-    assert res["f_hz"] == pytest.approx(3014.0, rel=1e-3)
-    assert res["q"] == pytest.approx(1004.0, rel=0.02)
-    assert res["alpha"] == pytest.approx(3.14159265 * 3014.0 / 1004.0, rel=0.02)
+    # (tolerances ~10× the errors measured: 3.5e-9, 3.8e-6, 3.8e-6)
+    assert res["f_hz"] == pytest.approx(3014.0, rel=5e-8)
+    assert res["q"] == pytest.approx(1004.0, rel=5e-5)
+    assert res["alpha"] == pytest.approx(math.pi * 3014.0 / 1004.0, rel=5e-5)
 
 
 def test_toml_config_and_flag_override(tmp_path):
@@ -98,8 +100,8 @@ def test_ringdown_command_finds_its_resonance(tmp_path, capsys):
     summary = json.loads(capsys.readouterr().out)
     rd = summary["ringdown"]
     # α₀ = π f₀/Q₀ of the paper's empty bar (3014 Hz, Q 1004)
-    assert rd["alpha"] == pytest.approx(3.14159265 * 3014.0 / 1004.0, rel=0.02)
-    assert rd["alpha_ratio"] == pytest.approx(1.0, abs=0.02)
+    assert rd["alpha"] == pytest.approx(math.pi * 3014.0 / 1004.0, rel=1e-4)  # (6.3e-6)
+    assert rd["alpha_ratio"] == pytest.approx(1.0, abs=1e-4)  # (5.4e-6)
     from shaker_daq.storage import read_run
 
     assert read_run(out).sample["relative_humidity"] == 0.43
@@ -190,13 +192,14 @@ def test_outputs_checked_before_anything_moves(tmp_path, capsys):
     assert main(["sweep", *flags, "--cup-mass", "0.15", "--out", str(done)]) == 0
     before = done.read_bytes()
     capsys.readouterr()
-    # an existing run is never replaced silently, the calibration's file included
+    # an existing run is never replaced silently
     assert main(["sweep", *flags, "--cup-mass", "0.15", "--out", str(done)]) == 2
     assert "exists (an earlier run)" in capsys.readouterr().err and done.read_bytes() == before
-    (tmp_path / "new_empty_cup.h5").write_bytes(b"")
-    assert main(["sweep", *flags, "--out", str(tmp_path / "new.h5")]) == 2
-    assert "new_empty_cup.h5 exists" in capsys.readouterr().err
-    assert not (tmp_path / "new.h5").exists()
+    # one run, one file: the empty-cup calibration lives in the sweep's file
+    assert main(["sweep", *flags, "--calibration-points", "3",
+                 "--out", str(tmp_path / "new.h5")]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["done.h5", "new.h5"]
+    capsys.readouterr()
     for out, msg in ((tmp_path / "no" / "x.h5", "no folder"), (tmp_path, "is a folder")):
         assert main(["bar-scan", *flags, "--plan", "lin", "--out", str(out)]) == 2
         assert msg in capsys.readouterr().err

@@ -11,8 +11,8 @@ import h5py
 import numpy as np
 import pytest
 
+from shaker_daq import BarScan, CupSweep, Station, resume
 from shaker_daq.plans import LinearPlan, LogPlan
-from shaker_daq.procedures import BarScan, CupSweep, Station, resume
 from shaker_daq.storage import read_run
 
 
@@ -88,20 +88,21 @@ def test_raw_records_are_chunked_and_compressed(station, tmp_path):
         raw = h5["entry"]["raw"]["records"]
         assert raw.shape[:2] == (5, 6)  # one record holds every channel
         assert raw.compression == "gzip" and raw.chunks is not None
-    # the raw record demodulates to the stored phasor
+    # the raw record demodulates to the stored phasor, which is referred to the phase of
+    # the bender drive's monitor (channel 1 of the record): a·|d|/d
     from analysis.phasors import demodulate
 
     data = read_run(path, raw=True)
     fs = data.settings["sample_rate_hz_used"]
     t = np.arange(data.raw.shape[2]) / fs
-    x = demodulate(t, data.raw[2, 0].astype(float), data.points["frequency"][2])
-    assert x == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
+    a, d = demodulate(t, data.raw[2, :2].astype(float), data.points["frequency"][2])
+    assert a * abs(d) / d == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
 
 
 _CHILD = textwrap.dedent("""
     import sys
     from shaker_daq.plans import LinearPlan
-    from shaker_daq.procedures import CupSweep, Station
+    from shaker_daq import CupSweep, Station
     st = Station.virtual("granular", seed=5)
     def on_point(proc, i, values):
         print(i, flush=True)
@@ -156,8 +157,8 @@ def test_resume_cli_on_complete_file(station, tmp_path):
 
 
 def test_adaptive_run_interrupted_in_refinement_resumes_exactly(tmp_path):
+    from shaker_daq import RunControl
     from shaker_daq.plans import AdaptivePlan
-    from shaker_daq.procedures import RunControl
 
     def run(path, stop_at=None):
         ctl = RunControl()
