@@ -26,16 +26,13 @@ from pathlib import Path
 
 import numpy as np
 
-from analysis import beams, loaded_bar, rational
+from analysis import beams, loaded_bar, paper, rational
 from simulators import dem
 from simulators.dem.response import linear_response
 from simulators.media import GranularContinuum
 
-#: The paper's bar (§`sec:resbar`) and cavity; empty fundamental and Q of the virtual bar.
-PAPER_BAR = {"length": 0.2032, "width": 0.0381, "thickness": 0.0318, "density": 7830.0,
-             "vc": 5800.0, "vs": 3100.0}
-PAPER_CAVITY = {"cavity_radius": 0.0254 / 2, "cavity_depth": 0.0307}
-F0_HZ, Q0 = 3014.0, 1004.0
+#: The paper's bar and cavity (analysis.paper), its empty fundamental and Q.
+F0_HZ, Q0 = paper.BAR_F0_HZ, paper.BAR_Q0
 #: The rig's relative noise on M̃ (module docstring).
 RIG_NOISE = 3e-5
 POINTS = (20, 100, 400)
@@ -54,8 +51,8 @@ PACKINGS = (
 
 
 def cavity_bar():
-    bar = beams.Bar(**PAPER_BAR, loss_factor=1 / Q0)
-    return beams.CavityBar(bar, **PAPER_CAVITY).calibrate_hinge(F0_HZ)
+    bar = beams.Bar(**paper.BAR, loss_factor=1 / Q0)
+    return beams.CavityBar(bar, **paper.CAVITY).calibrate_hinge(F0_HZ)
 
 
 def _cache():

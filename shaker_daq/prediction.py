@@ -3,7 +3,7 @@ from the cup's measured M̃(ω), beside the measured ones."""
 
 import numpy as np
 
-from analysis import beams, paper
+from analysis import beams, loaded_bar, paper
 from analysis._validate import frequency_axis
 from analysis.bar_scan import resonance_dicts
 from analysis.rational import continuation
@@ -36,7 +36,9 @@ class Prediction:
         Modes kept (default: the measured M̃ band).
     bar, cavity : dict, optional
         Geometry (defaults: the paper's, :data:`analysis.paper.BAR`, :data:`analysis.paper.CAVITY`).
-    method, rtol : continuation method and tolerance.
+    method, rtol : continuation method (``"aaa"``, ``"bulirsch-stoer"``, or
+        ``"pole-residue"``: :func:`analysis.loaded_bar.predict_modes`, with uncertainties,
+        unresolved modes, and the band default 0.5–1.5 f₀) and AAA's tolerance.
     """
 
     name = "Prediction"
@@ -52,6 +54,7 @@ class Prediction:
         self.f0_hz = _plans._frequency("f0_hz", f0_hz)
         self.q0 = q0
         self.measured = list(measured or [])
+        self.band_given = bool(band_hz)
         self.band_hz = tuple(band_hz) if band_hz else (self.freq_hz[0], self.freq_hz[-1])
         self.bar = dict(paper.BAR, **(bar or {}))
         self.cavity = dict(paper.CAVITY, **(cavity or {}))
@@ -60,6 +63,8 @@ class Prediction:
         self.drive_position = drive_position
 
     def run(self):
+        if self.method == "pole-residue":
+            return self._run_pole_residue()
         w = 2 * np.pi * self.freq_hz
         rtol = self.rtol
         if rtol is None and self.method == "aaa":
@@ -111,6 +116,25 @@ class Prediction:
                 "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in
                                           np.atleast_1d(self.continued.poles())]}
 
+    def _run_pole_residue(self):
+        """:func:`analysis.loaded_bar.predict_modes`: modes with expanded uncertainties
+        (``f_hz_err``, ``q_err``, ``alpha_err``) and the modes it cannot resolve."""
+        loss = 0.0 if not self.q0 else beams.loss_factor_for_q(self.q0)
+        bar = beams.Bar(**self.bar, loss_factor=loss)
+        cb = beams.CavityBar(bar, **self.cavity).calibrate_hinge(self.f0_hz)
+        self.cavity_bar = cb
+        band = self.band_hz if self.band_given else loaded_bar.default_band(self.f0_hz)
+        pred = loaded_bar.predict_modes(cb, self.freq_hz, self.effective_mass, band_hz=band,
+                                        f0_hz=self.f0_hz, drive_position=self.drive_position)
+        self.continued = pred.model
+        self.predicted = [m.as_dict() for m in pred.modes]
+        self.table = match_modes(self.measured, self.predicted)
+        return {"f0_hz": self.f0_hz, "q0": self.q0 or float("nan"),
+                "hinge": float(getattr(cb, "hinge", float("nan"))), "i1": float(cb.i1()),
+                "predicted": self.predicted, "measured": self.measured, "table": self.table,
+                "unresolved": pred.unresolved, "window_hz": list(pred.window_hz),
+                "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in pred.model.poles()]}
+
 
 def match_modes(measured, predicted):
     """Pair measured and predicted modes (nearest in the complex plane, greedy)."""
@@ -146,6 +170,9 @@ def format_table(table):
     def cell(r):
         if r is None:
             return f"{'—':>18} {'—':>8} {'—':>12}"
+        if "f_hz_err" in r:   # predicted with expanded (k = 2) uncertainties
+            return (f"{r['f_hz']:10.1f} ± {r['f_hz_err']:5.1f} {r['q']:5.1f} ± "
+                    f"{r['q_err']:4.1f} {r['alpha']:12.2f}")
         return f"{r['f_hz']:18.1f} {r['q']:8.1f} {r['alpha']:12.2f}"
 
     for row in table:

@@ -10,12 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analysis import beams, loaded_bar, pole_residue
+from analysis import beams, loaded_bar, paper, pole_residue
 from analysis.loaded_bar import Mode
 
 FIXTURE = Path(__file__).resolve().parents[1] / "data" / "dem_cup300_prediction.npz"
-PAPER_BAR = {"length": 0.2032, "width": 0.0381, "thickness": 0.0318, "density": 7830.0,
-             "vc": 5800.0, "vs": 3100.0}
 #: The rig's relative noise on M̃ (measured on the virtual rig; benchmarks/bench_prediction.py).
 RIG_NOISE = 3e-5
 
@@ -25,8 +23,8 @@ def dem():
     if not FIXTURE.is_file():
         pytest.skip(f"fixture {FIXTURE} missing (tests/data/make_prediction_fixture.py)")
     z = np.load(FIXTURE)
-    bar = beams.Bar(**PAPER_BAR, loss_factor=1 / float(z["q0"]))
-    cb = beams.CavityBar(bar, 0.0254 / 2, 0.0307).calibrate_hinge(float(z["f0_hz"]))
+    bar = beams.Bar(**paper.BAR, loss_factor=1 / float(z["q0"]))
+    cb = beams.CavityBar(bar, **paper.CAVITY).calibrate_hinge(float(z["f0_hz"]))
     exact = [Mode(complex(o), float(w), str(k)) for o, w, k in
              zip(z["omega"], z["weight"], z["kind"], strict=True)]
     return cb, z, exact
@@ -92,8 +90,8 @@ def _oscillators(w):
 
 @pytest.fixture(scope="module")
 def bar():
-    b = beams.Bar(**PAPER_BAR, loss_factor=1 / 1004)
-    return beams.CavityBar(b, 0.0254 / 2, 0.0307).calibrate_hinge(3014.0)
+    b = beams.Bar(**paper.BAR, loss_factor=1 / 1004)
+    return beams.CavityBar(b, **paper.CAVITY).calibrate_hinge(3014.0)
 
 
 def test_exact_modes_equal_the_continuation_of_a_rational_medium(bar):

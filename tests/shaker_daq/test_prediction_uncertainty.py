@@ -1,0 +1,41 @@
+"""Prediction(method="pole-residue"): uncertainties in the table, the modes file and the plot."""
+
+import h5py
+import numpy as np
+
+from shaker_daq.plots import plot_modes
+from shaker_daq.prediction import Prediction, format_table
+from shaker_daq.storage import write_modes_file
+
+
+def _oscillators(w):
+    """A passive M̃ (kg): 0.03 kg rigid plus two damped oscillators (e^(−iωt))."""
+    w = np.asarray(w, complex)
+    out = 0.03
+    for m_k, f_k, q_k in ((0.09, 2600.0, 6.0), (0.03, 3900.0, 12.0)):
+        wk = 2 * np.pi * f_k
+        out = out + m_k * wk**2 / (wk**2 - w**2 - 1j * w * wk / q_k)
+    return out
+
+
+def test_pole_residue_prediction_carries_uncertainties(tmp_path):
+    f = np.linspace(100, 10000, 200)
+    rng = np.random.default_rng(0)
+    m = _oscillators(2 * np.pi * f)
+    m = m + 3e-5 * np.abs(m) * (rng.standard_normal(f.size)
+                                + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
+    aaa = Prediction(f, m, 3014.0, q0=1004).run()["predicted"]
+    out = Prediction(f, m, 3014.0, q0=1004, method="pole-residue").run()
+    assert out["unresolved"] == []
+    pred = out["predicted"]
+    assert pred and all(r["f_hz_err"] > 0 and r["q_err"] > 0 for r in pred)
+    # the same modes as the AAA route on this smooth medium, within the uncertainties
+    for r in pred:
+        near = min(aaa, key=lambda a: abs(a["f_hz"] - r["f_hz"]))
+        assert abs(near["f_hz"] - r["f_hz"]) <= r["f_hz_err"] + 1e-3 * r["f_hz"]
+    assert "±" in format_table(out["table"])
+    write_modes_file(tmp_path / "modes.h5", out)
+    with h5py.File(tmp_path / "modes.h5") as h5:
+        assert np.allclose(h5["entry/predicted/f_hz_err"][()], [r["f_hz_err"] for r in pred])
+        assert "imag_f_errors" in h5["entry/predicted"]
+    assert plot_modes([], pred, tmp_path / "modes.png", f0_hz=3014.0).exists()
