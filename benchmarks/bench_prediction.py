@@ -137,6 +137,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="noise realisations per case")
     ap.add_argument("--media", nargs="*", help="only these media")
+    ap.add_argument("--methods", nargs="*", default=METHODS, choices=METHODS)
+    ap.add_argument("--points", nargs="*", type=int, default=POINTS, choices=POINTS)
+    ap.add_argument("--noise", nargs="*", type=float, default=(0.0, RIG_NOISE, 10 * RIG_NOISE),
+                    help="relative noise levels")
     args = ap.parse_args(argv)
     cb = cavity_bar()
     print(f"bar: f0 = {F0_HZ} Hz, Q0 = {Q0}; band {loaded_bar.default_band(F0_HZ)} Hz; "
@@ -150,10 +154,10 @@ def main(argv=None):
               + "; ".join(f"{e.f_hz:.1f} Hz Q {e.q:.2f} w {e.weight:.2f}" for e in exact))
         print(f"{'method':>15} {'N':>4} {'noise':>7} {'df/f max':>9} {'dQ/Q max':>9} "
               f"{'miss':>5} {'spur':>5} {'unres':>5} {'ok':>4} {'cover':>6} {'wall s':>7} {'cpu s':>6}")
-        for method in METHODS:
-            for n in POINTS:
+        for method in args.methods:
+            for n in args.points:
                 f = np.linspace(*SWEEP_HZ, n)
-                for level in (0.0, RIG_NOISE, 10 * RIG_NOISE):
+                for level in args.noise:
                     stats = []
                     for seed in range(args.seeds if level else 1):
                         rng = np.random.default_rng(seed)
