@@ -157,6 +157,8 @@ def plot_modes(measured, predicted, path, *, f0_hz=None, title=None):
     """Resonances in the complex plane: Re f against Im f = −α/2π, measured beside predicted.
 
     Filled markers: bar-like modes; open: grain-like (each combination has its legend entry).
+    Error bars where a mode carries ``f_hz_err`` / ``alpha_err`` (the prediction's expanded
+    uncertainties).
     """
     fig, ax = plt.subplots(figsize=(7.5, 5))
     for rows, marker, ms, color, label in ((measured, "o", 10, "tab:blue", "measured"),
@@ -169,6 +171,12 @@ def plot_modes(measured, predicted, path, *, f0_hz=None, title=None):
                     marker, ls="none", ms=ms, color=color,
                     mfc=color if kind == "bar-like" else "none", mew=1.5,
                     label=f"{label}, {kind}")
+            err = [r for r in sel if "f_hz_err" in r or "alpha_err" in r]
+            if err:
+                ax.errorbar([r["f_hz"] for r in err], [-r["alpha"] / (2 * np.pi) for r in err],
+                            xerr=[r.get("f_hz_err", 0.0) for r in err],
+                            yerr=[r.get("alpha_err", 0.0) / (2 * np.pi) for r in err],
+                            fmt="none", ecolor=color, elinewidth=1, capsize=3)
     if f0_hz is not None:
         ax.axvline(f0_hz, color="0.5", ls="--", lw=0.8, label=f"empty bar f₀ = {f0_hz:.0f} Hz")
     ax.axhline(0.0, color="0.3", lw=0.6)
