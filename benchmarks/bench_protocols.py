@@ -1,7 +1,10 @@
 """Preparation protocols against the paper (Fig. `repro`, §`sec:samphand`): f_g and M̃ of fillings.
 
     OPENBLAS_NUM_THREADS=1 SHAKER_DAQ_CACHE=/tmp/c python benchmarks/bench_protocols.py --run
+    python benchmarks/bench_protocols.py --convergence --run   # + the cycle-count study
     python benchmarks/bench_protocols.py                  # table + PNG from the stored results
+
+Several workers can share the work: ``--only vibrate --start-seed 2`` etc. (same ``--out``).
 
 Every filling is the paper's cup coarse-grained (`cup_scene(n, friction=0.5, seed)`, one seed
 per filling) poured, relaxed and cached, then prepared by one protocol from that pour (tap,
@@ -238,7 +241,7 @@ def figure(rows, stats, path):
     ax2.set_xscale("log")
     ax2.xaxis.set_major_formatter(ScalarFormatter())
     ax2.xaxis.set_minor_formatter(NullFormatter())
-    ax2.set_xticks(sorted({c for cs in CYCLES.values() for c in cs}))
+    ax2.set_xticks([2, 5, 15, 45, 200])
     ax2.set_xlabel("cycles per vibration step / compaction set (numbers: fillings)")
     ax2.set_ylabel("f_g (Hz)")
     ax2.set_title("convergence in cycle count", fontsize=9)
@@ -298,7 +301,7 @@ def main(argv=None):
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", action="store_true", help="prepare and measure missing fillings")
-    ap.add_argument("--n", type=int, default=500, help="grains per filling")
+    ap.add_argument("--n", type=int, default=250, help="grains per filling")
     ap.add_argument("--seeds", type=int, default=5, help="fillings per protocol")
     ap.add_argument("--only", nargs="*", choices=STUDY, help="protocols to run")
     ap.add_argument("--convergence", action="store_true", help="also the cycle-count study")
@@ -308,7 +311,7 @@ def main(argv=None):
     ap.add_argument("--start-seed", type=int, default=0,
                     help="begin with this seed (workers side by side then pour different seeds)")
     ap.add_argument("--out", default=str(cache_dir().parent / "protocol-study"))
-    ap.add_argument("--png", default="protocols.png")
+    ap.add_argument("--png", default=str(Path(__file__).resolve().parent / "protocols.png"))
     args = ap.parse_args(argv)
     if args.run:
         run(args)
