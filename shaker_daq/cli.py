@@ -526,7 +526,7 @@ def cmd_analyze(args):
 
 
 def cmd_resume(args):
-    from shaker_daq.report import is_prediction_file
+    from shaker_daq.modes_file import is_prediction_file
     from shaker_daq.resume import resume
     from shaker_daq.storage import read_run
 

@@ -21,11 +21,11 @@ import numpy as np
 from shaker_daq import plots
 from shaker_daq.bar import BarScan, RingDown
 from shaker_daq.cup import CupSweep
+from shaker_daq.modes_file import write_modes_file
 from shaker_daq.plans import AdaptivePlan, LinearPlan
 from shaker_daq.prediction import Prediction, format_table
 from shaker_daq.settings import Settings
 from shaker_daq.station import Station
-from shaker_daq.storage import write_modes_file
 
 __all__ = ["run_demo", "DEMO_PLANS"]
 

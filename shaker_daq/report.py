@@ -1,7 +1,6 @@
 """Reports of run files: the summary that ``shaker-daq analyze`` prints, the result lines
 printed after a run, and the plot of any run file."""
 
-import json
 from pathlib import Path
 
 import h5py
@@ -9,10 +8,11 @@ import numpy as np
 
 from analysis.bar_scan import analyse_bar
 from shaker_daq import plots
+from shaker_daq.modes_file import is_prediction_file, read_modes_file
 from shaker_daq.prediction import format_table
 from shaker_daq.storage import read_run
 
-__all__ = ["analyze_file", "print_results", "print_summary", "plot_file", "is_prediction_file"]
+__all__ = ["analyze_file", "print_results", "print_summary", "plot_file"]
 
 
 def print_results(procedure, res, echo=print):
@@ -45,7 +45,7 @@ def print_results(procedure, res, echo=print):
 def analyze_file(path):
     """Summary of a run file (dict): status, points, resonances (f_hz, q, alpha), M̃ summary."""
     if Path(path).name == "prediction.h5" or is_prediction_file(path):
-        return _analyze_prediction(path)
+        return read_modes_file(path)
     data = read_run(path)
     out = {"file": str(path), "procedure": data.procedure, "status": data.status,
            "message": data.message, "points": data.n_points, "plan": data.plan}
@@ -82,25 +82,6 @@ def analyze_file(path):
     return out
 
 
-def is_prediction_file(path):
-    try:
-        with h5py.File(path, "r") as h5:
-            return "entry" in h5 and "predicted" in h5["entry"] and "points" not in h5["entry"]
-    except OSError:
-        return False
-
-
-def _analyze_prediction(path):
-    with h5py.File(path, "r") as h5:
-        res = h5["entry"]["results"]
-        pred = json.loads(res["prediction_json"].asstr()[()])
-        table = json.loads(res["table_json"].asstr()[()])
-    return {"file": str(path), "procedure": "Prediction", "status": "complete",
-            "resonances": pred.get("predicted", []), "measured": pred.get("measured", []),
-            "f0_hz": pred.get("f0_hz"), "q0": pred.get("q0"), "hinge": pred.get("hinge"),
-            "i1": pred.get("i1"), "table": table}
-
-
 def print_summary(summary, echo=print):
     """Print the summary of :func:`analyze_file` as text."""
     echo(f"{summary['file']}: {summary['procedure']} — {summary['status']}"
@@ -132,7 +113,7 @@ def print_summary(summary, echo=print):
 def plot_file(path, png, echo=print):
     """Plot any run file (cup sweep, bar scan, ring-down, prediction) as a PNG."""
     if is_prediction_file(path):
-        s = _analyze_prediction(path)
+        s = read_modes_file(path)
         plots.plot_modes(s["measured"], s["resonances"], png, f0_hz=s["f0_hz"])
         echo(f"wrote {png}")
         return

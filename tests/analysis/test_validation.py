@@ -138,3 +138,21 @@ def test_resonance_inputs():
         Resonance(complex(np.nan, 1.0))
     with pytest.raises(ValueError, match="positive"):
         Resonance.from_f_q(1000.0, -5.0)
+
+
+def test_continuation_is_the_function_after_any_import_order():
+    """`analysis.continuation` stays the function whatever was imported first (the module is
+    `analysis.rational`): each order in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    orders = ["import analysis.resonances, analysis.rational, analysis",
+              "import analysis, analysis.rational",
+              "from analysis.rational import continuation as c; import analysis"]
+    for first in orders:
+        code = (f"{first}\nimport numpy as np\nx = np.linspace(1, 2, 20)\n"
+                "g = analysis.continuation(x, 1 / (x - (3 - 0.1j)))\n"
+                "print(abs(g(2.5 + 0j) - 1 / (2.5 - (3 - 0.1j))))")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             check=True)
+        assert float(out.stdout) < 1e-14, first  # exact for one pole: 7e-16 measured

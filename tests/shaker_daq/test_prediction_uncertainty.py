@@ -3,9 +3,9 @@
 import h5py
 import numpy as np
 
+from shaker_daq.modes_file import write_modes_file
 from shaker_daq.plots import plot_modes
 from shaker_daq.prediction import Prediction, format_table
-from shaker_daq.storage import write_modes_file
 
 
 def _oscillators(w):
