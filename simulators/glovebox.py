@@ -1,0 +1,208 @@
+"""The sealed glove box of §`sec:granmdehum`: humidity set by a pan of salt-saturated solution
+or a desiccant, followed by the cup's and the bar's cavities.
+
+Box air (well mixed by the fan, isothermal at T = 26.5 °C, so vapour pressure ∝ RH):
+
+    dH/dt = (H_s − H)/τ_s + (H_room − H)/τ_leak,
+
+H_s the source's equilibrium humidity (:func:`analysis.salts.saturated_salt_humidity`, Greenspan
+1977), τ_s the pan's exchange time, τ_leak the exchange with the room through gloves and
+seals. The box therefore settles at H_∞ = (H_s/τ_s + H_room/τ_leak)/(1/τ_s + 1/τ_leak), a few
+per cent of the way from the salt to the room — which is how K₂CO₃ (43.2 %), NaCl (75.2 %) and
+KNO₃ (93.2 %) read 43 %, 73 % and 90 % in the paper's box. A swap of solutions opens the box
+for `swap_s`: the pan is out and the air relaxes toward the room's with τ_open — the
+transient dip the paper calls an artefact of its procedure. Each segment is an exponential,
+so H(t) is exact.
+
+Each cavity's grains see the box air through their open top and the pores:
+dH_c/dt = (H − H_c)/τ_c, with τ_cup < τ_bar (the paper: the cup equilibrates faster than the
+bar); solved exactly segment by segment.
+
+Times are seconds (the lab clock's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from analysis.salts import saturated_salt_humidity
+
+__all__ = ["GloveBox", "HOUR", "CAVITY_TIME_CONSTANTS"]
+
+HOUR = 3600.0
+#: Vapour equilibration time of the grains in each cavity, s (assumed: the bar's cavity is
+#: deeper in the box's still air and under the bar; the paper says only that the cup is
+#: faster).
+CAVITY_TIME_CONSTANTS = {"cup": 1.0 * HOUR, "bar": 5.0 * HOUR}
+
+
+@dataclass(frozen=True)
+class _Segment:
+    start: float      # s
+    target: float     # H_∞ of the segment
+    tau: float        # s
+    h0: float         # box H at `start`
+
+
+class GloveBox:
+    """Humidity of the box and of its two cavities against time, from a schedule of sources.
+
+    Parameters
+    ----------
+    schedule : sequence of (float, str)
+        ``(time_s, source)`` in increasing time, source a salt of
+        :data:`analysis.salts.SALTS` or ``"desiccant"``; the first at t = 0 is in place and
+        the box (and the cavities) at its steady state when the clock starts.
+    temperature_c : float
+        Box temperature (the paper's 26.5 °C).
+    room_humidity : float
+        RH of the room outside the box (fraction; the lab is air-conditioned).
+    tau_source_s, tau_leak_s : float
+        Exchange times with the pan (desiccant alike) and with the room, s.
+    swap_s : float
+        Time the box stays open during a swap, s (0: no artefact).
+    tau_open_s : float
+        Exchange time with the room while open, s.
+    tau_cavity_s : dict, optional
+        ``{"cup": τ_cup, "bar": τ_bar}``, s (default :data:`CAVITY_TIME_CONSTANTS`).
+    """
+
+    def __init__(self, schedule, *, temperature_c=26.5, room_humidity=0.40,
+                 tau_source_s=1.5 * HOUR, tau_leak_s=25.0 * HOUR, swap_s=1200.0,
+                 tau_open_s=600.0, tau_cavity_s=None):
+        steps = [(float(t), str(src)) for t, src in schedule]
+        if not steps:
+            raise ValueError("`schedule` is empty.")
+        times = np.array([t for t, _ in steps])
+        if times[0] != 0 or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+            raise ValueError("`schedule` times must start at 0 s and increase strictly, got "
+                             f"{times.tolist()}.")
+        for name, v in (("room_humidity", room_humidity),):
+            if not 0 < v < 1:
+                raise ValueError(f"`{name}` must be a fraction in (0, 1), got {v!r}.")
+        for name, v in (("tau_source_s", tau_source_s), ("tau_leak_s", tau_leak_s),
+                        ("tau_open_s", tau_open_s)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"`{name}` must be > 0 s, got {v!r}.")
+        if not (np.isfinite(swap_s) and swap_s >= 0):
+            raise ValueError(f"`swap_s` must be >= 0 s, got {swap_s!r}.")
+        if swap_s > 0 and np.any(np.diff(times) <= swap_s):
+            raise ValueError("schedule steps must be further apart than `swap_s`.")
+        self.schedule = steps
+        self.temperature_c = float(temperature_c)
+        self.room_humidity = float(room_humidity)
+        self.tau_source_s, self.tau_leak_s = float(tau_source_s), float(tau_leak_s)
+        self.swap_s, self.tau_open_s = float(swap_s), float(tau_open_s)
+        taus = dict(CAVITY_TIME_CONSTANTS, **(tau_cavity_s or {}))
+        for k, v in taus.items():
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"`tau_cavity_s[{k!r}]` must be > 0 s, got {v!r}.")
+        self.tau_cavity_s = taus
+        self.sources = {src: saturated_salt_humidity(src, self.temperature_c)
+                        for _, src in steps}
+        self._segments = self._build()
+        self._starts = np.array([s.start for s in self._segments])
+        self._cavity_h0 = {c: self._cavity_starts(tau) for c, tau in taus.items()}
+
+    # ---- box ---------------------------------------------------------------------------
+    def steady_humidity(self, source):
+        """H_∞ of the closed box over `source` (fraction)."""
+        hs = saturated_salt_humidity(source, self.temperature_c)
+        gs, gl = 1 / self.tau_source_s, 1 / self.tau_leak_s
+        return (hs * gs + self.room_humidity * gl) / (gs + gl)
+
+    def _build(self):
+        tau_closed = 1 / (1 / self.tau_source_s + 1 / self.tau_leak_s)
+        tau_open = 1 / (1 / self.tau_open_s + 1 / self.tau_leak_s)
+        segs = []
+        h = self.steady_humidity(self.schedule[0][1])
+        for k, (t, src) in enumerate(self.schedule):
+            if k > 0 and self.swap_s > 0:
+                segs.append(_Segment(t, self.room_humidity, tau_open, h))
+                h = _relax(h, self.room_humidity, tau_open, self.swap_s)
+                t = t + self.swap_s
+            target = self.steady_humidity(src)
+            segs.append(_Segment(t, target, tau_closed, h))
+            if k + 1 < len(self.schedule):
+                h = _relax(h, target, tau_closed, self.schedule[k + 1][0] - t)
+        return segs
+
+    def source_at(self, t_s):
+        """The source in place at time `t_s` (None while the box is open for a swap)."""
+        t = float(t_s)
+        k = max(0, int(np.searchsorted([s for s, _ in self.schedule], t, side="right")) - 1)
+        start, src = self.schedule[k]
+        if k > 0 and t < start + self.swap_s:
+            return None
+        return src
+
+    def humidity(self, t_s):
+        """Box RH (fraction) at time(s) `t_s` (s ≥ 0)."""
+        t, scalar = self._times(t_s)
+        k = np.searchsorted(self._starts, t, side="right") - 1
+        seg = [self._segments[i] for i in k]
+        start = np.array([s.start for s in seg])
+        target = np.array([s.target for s in seg])
+        tau = np.array([s.tau for s in seg])
+        h0 = np.array([s.h0 for s in seg])
+        out = target + (h0 - target) * np.exp(-(t - start) / tau)
+        return float(out[0]) if scalar else out
+
+    # ---- cavities ----------------------------------------------------------------------
+    def _cavity_starts(self, tau_c):
+        h = [self._segments[0].h0]
+        for a, b in zip(self._segments[:-1], self._segments[1:], strict=True):
+            h.append(_filtered(a, h[-1], tau_c, b.start - a.start))
+        return np.array(h)
+
+    def cavity_humidity(self, cavity, t_s):
+        """RH (fraction) the grains of `cavity` ("cup" or "bar") see at time(s) `t_s`."""
+        if cavity not in self.tau_cavity_s:
+            raise ValueError(f"`cavity` must be one of {sorted(self.tau_cavity_s)}, got "
+                             f"{cavity!r}.")
+        t, scalar = self._times(t_s)
+        tau_c = self.tau_cavity_s[cavity]
+        k = np.searchsorted(self._starts, t, side="right") - 1
+        out = np.array([_filtered(self._segments[i], self._cavity_h0[cavity][i], tau_c,
+                                  ti - self._segments[i].start) for i, ti in zip(k, t,
+                                                                                 strict=True)])
+        return float(out[0]) if scalar else out
+
+    @staticmethod
+    def _times(t_s):
+        t = np.asarray(t_s, dtype=float)
+        if t.size == 0 or not np.all(np.isfinite(t)) or np.any(t < 0):
+            raise ValueError("`t_s` must be finite and >= 0.")
+        return np.atleast_1d(t).ravel(), t.ndim == 0
+
+    def describe(self):
+        """Parameters as a plain dict (for a run file)."""
+        return {"schedule": [[t, s] for t, s in self.schedule],
+                "temperature_c": self.temperature_c, "room_humidity": self.room_humidity,
+                "tau_source_s": self.tau_source_s, "tau_leak_s": self.tau_leak_s,
+                "swap_s": self.swap_s, "tau_open_s": self.tau_open_s,
+                "tau_cavity_s": dict(self.tau_cavity_s),
+                "source_humidity": dict(self.sources)}
+
+    def __repr__(self):
+        return f"<GloveBox {len(self.schedule)} steps, T={self.temperature_c} °C>"
+
+
+def _relax(h0, target, tau, dt):
+    return target + (h0 - target) * np.exp(-dt / tau)
+
+
+def _filtered(seg, c0, tau_c, s):
+    """Cavity humidity s after the start of box segment `seg`, from c0 at its start.
+
+    Box: H = a + b e^(−s/τ₁); cavity: dc/ds = (H − c)/τ_c, exactly
+    c = a + B e^(−s/τ₁) + (c0 − a − B) e^(−s/τ_c), B = bτ₁/(τ₁ − τ_c)
+    (→ a + b (s/τ_c) e^(−s/τ_c) + (c0 − a) e^(−s/τ_c) when τ₁ = τ_c).
+    """
+    a, b, t1 = seg.target, seg.h0 - seg.target, seg.tau
+    if abs(t1 - tau_c) < 1e-9 * tau_c:
+        return a + (b * s / tau_c + c0 - a) * np.exp(-s / tau_c)
+    B = b * t1 / (t1 - tau_c)
+    return a + B * np.exp(-s / t1) + (c0 - a - B) * np.exp(-s / tau_c)
