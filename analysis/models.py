@@ -29,6 +29,7 @@ __all__ = [
     "model_one", "model_two", "chain_1d", "chain_to_continuum", "navier_stokes_1d",
     "model_two_hf", "navier_stokes_1d_hf", "contact_damping_hf", "spring_hf",
     "relaxation_spring", "granular_column", "granular_column_poles", "granular_modulus",
+    "humid_granular_column",
     "PAPER_CUP_RADIUS", "PAPER_CUP_HEIGHT", "TUNGSTEN_DENSITY", "PACKING_FRACTION",
     "PAPER_STATIC_MASS", "GRANULAR_DEFAULTS",
 ]
@@ -622,3 +623,45 @@ def granular_column_poles(n_modes=1, *, tol=1e-12, maxiter=100, **params):
             raise RuntimeError("granular_column_poles: Newton did not converge.")
         poles.append(wc)
     return np.asarray(poles)
+
+
+def humid_granular_column(omega, contacts, *, dry_sound_speed, split=False, **params):
+    """`granular_column` whose contacts are the humidity-mediated ones of `analysis.humidity`.
+
+    The grains form two interpenetrating contact networks: the humid contacts (fraction
+    1 − s of the grains) and the solid-on-solid ones (fraction s). In each, the modulus scales
+    as the contact stiffness, so the sound speed is V = V₀ √(k/k₀), and the loss tangent is the
+    contacts' (Kelvin–Voigt: the film is a viscous dashpot); M̃ is the fraction-weighted sum
+    of the two columns, so M̃(0) = M₀ for any state.
+
+    Parameters
+    ----------
+    omega : array_like
+        Angular frequency (rad/s), complex allowed.
+    contacts : dict
+        :meth:`analysis.humidity.ContactLaw.properties` at one time (scalars).
+    dry_sound_speed : float
+        V₀, the sound speed of the first dry packing (m/s).
+    split : bool
+        Return ``{"humid", "solid", "total"}`` (and each column's bottom/side under
+        ``"parts"``).
+    **params
+        Other keywords of `granular_column` (static_mass, height, radius, wall_drag,
+        exponent, n_nodes).
+    """
+    bad = {"sound_speed", "loss_tangent", "loss_model", "split"} & set(params)
+    if bad:
+        raise ValueError(f"humid_granular_column sets {sorted(bad)} itself.")
+    V0 = _pos("dry_sound_speed", dry_sound_speed)
+    s = float(np.asarray(contacts["solid_fraction"]))
+    if not 0 <= s <= 1:
+        raise ValueError(f"`solid_fraction` must lie in [0, 1], got {s!r}.")
+    humid = granular_column(omega, sound_speed=V0 * math.sqrt(float(contacts["stiffness"])),
+                            loss_tangent=float(contacts["loss"]), **params)
+    solid = granular_column(omega, sound_speed=V0 * math.sqrt(
+        float(contacts["solid_stiffness"])), loss_tangent=float(contacts["solid_loss"]),
+        **params)
+    total = (1 - s) * humid + s * solid
+    if split:
+        return {"humid": (1 - s) * humid, "solid": s * solid, "total": total}
+    return total

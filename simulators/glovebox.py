@@ -18,6 +18,10 @@ Each cavity's grains see the box air through their open top and the pores:
 dH_c/dt = (H − H_c)/τ_c, with τ_cup < τ_bar (the paper: the cup equilibrates faster than the
 bar); solved exactly segment by segment.
 
+:class:`GloveBoxScene` puts the cup and the bar of the virtual rig in the box: their contacts
+follow :func:`analysis.humidity.contact_history` driven by each cavity's humidity, and the lab's
+media are refreshed from them as the lab clock runs.
+
 Times are seconds (the lab clock's).
 """
 
@@ -27,9 +31,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from analysis.salts import saturated_salt_humidity
+from analysis.humidity import PAPER_CONTACTS, ContactLaw, contact_history
+from analysis.salts import PAPER_DURATION_H, PAPER_SCHEDULE_H, saturated_salt_humidity
+from simulators.media import EmptyMedium, HumidGranular
 
-__all__ = ["GloveBox", "HOUR", "CAVITY_TIME_CONSTANTS"]
+__all__ = ["GloveBox", "GloveBoxScene", "HOUR", "CAVITY_TIME_CONSTANTS", "paper_glovebox",
+           "make_scene"]
 
 HOUR = 3600.0
 #: Vapour equilibration time of the grains in each cavity, s (assumed: the bar's cavity is
@@ -206,3 +213,108 @@ def _filtered(seg, c0, tau_c, s):
         return a + (b * s / tau_c + c0 - a) * np.exp(-s / tau_c)
     B = b * t1 / (t1 - tau_c)
     return a + B * np.exp(-s / t1) + (c0 - a - B) * np.exp(-s / tau_c)
+
+
+def paper_glovebox(**params):
+    """The box with the paper's schedule (:data:`analysis.salts.PAPER_SCHEDULE_H`)."""
+    return GloveBox([(t * HOUR, src) for t, src in PAPER_SCHEDULE_H], **params)
+
+
+class GloveBoxScene:
+    """The cup and the bar of the virtual rig inside a :class:`GloveBox`.
+
+    The contact state of each cavity is integrated once over ``[0, duration_s]`` (step
+    `step_s`) and read at the lab clock's time, rounded down to `refresh_s`: a measurement
+    shorter than that sees one medium (the contacts change over hours), and the lab's caches
+    stay valid within it. A run resumed at the same virtual time sees the same media.
+
+    Parameters
+    ----------
+    box : GloveBox, optional
+        Default :func:`paper_glovebox`.
+    law : ContactLaw, optional
+        Default :data:`analysis.humidity.PAPER_CONTACTS`.
+    duration_s : float
+        Length of the precomputed history (the clock must stay inside it).
+    step_s, refresh_s : float
+        Integration step and media refresh interval, s.
+    medium : dict, optional
+        Keywords of :class:`simulators.media.HumidGranular` (``dry_sound_speed``, ...).
+    """
+
+    def __init__(self, box=None, law=None, *, duration_s=PAPER_DURATION_H * HOUR + 6 * HOUR,
+                 step_s=60.0, refresh_s=300.0, medium=None):
+        self.box = paper_glovebox() if box is None else box
+        self.law = PAPER_CONTACTS if law is None else law
+        if not isinstance(self.law, ContactLaw):
+            raise ValueError(f"`law` must be a ContactLaw, got {type(law).__name__}.")
+        for name, v in (("duration_s", duration_s), ("step_s", step_s),
+                        ("refresh_s", refresh_s)):
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"`{name}` must be > 0 s, got {v!r}.")
+        self.duration_s, self.refresh_s = float(duration_s), float(refresh_s)
+        self.medium_params = dict(medium or {})
+        t = np.arange(0.0, self.duration_s + step_s, float(step_s))
+        self.history = {c: contact_history(self.law, t, self.box.cavity_humidity(c, t))
+                        for c in ("cup", "bar")}
+        self._key = None
+        self._media = None
+
+    def contacts(self, cavity, t_s):
+        """Contact properties of `cavity` ("cup" or "bar") at time `t_s`."""
+        if not 0 <= t_s <= self.duration_s:
+            raise ValueError(f"time {t_s:g} s is outside the glove box's history "
+                             f"[0, {self.duration_s:g}] s.")
+        return self.law.properties(self.history[cavity].at(t_s))
+
+    def media(self, t_s):
+        """(cup medium, bar medium) at time `t_s`, rounded down to the refresh interval."""
+        key = int(np.floor(float(t_s) / self.refresh_s))
+        if key != self._key:
+            tq = min(key * self.refresh_s, self.duration_s)
+            self._media = tuple(HumidGranular(self.contacts(c, tq), **self.medium_params)
+                                for c in ("cup", "bar"))
+            self._key = key
+        return self._media
+
+    def update(self, lab):
+        """Give the lab the media of its clock's time (an emptied cavity stays empty)."""
+        if isinstance(lab.medium, EmptyMedium):
+            return
+        cup, bar = self.media(lab.clock.time())
+        if lab.medium is not cup or lab.bar.medium is not bar:
+            lab.set_medium(cup, bar_medium=bar)
+
+    def describe(self):
+        """Parameters as a plain dict (for a run file)."""
+        from dataclasses import asdict
+
+        return {"box": self.box.describe(), "contacts": asdict(self.law),
+                "medium": dict(self.medium_params), "refresh_s": self.refresh_s}
+
+
+def make_scene(spec):
+    """A :class:`GloveBoxScene` from `spec`: ``"paper"``, a scene, or a dict (JSON-able).
+
+    A dict takes ``schedule_h`` (list of ``[hour, source]``, default the paper's),
+    ``duration_h``, the keywords of :class:`GloveBox` (``room_humidity``, ``tau_source_s``,
+    ...) and ``contacts`` (keywords of :class:`analysis.humidity.ContactLaw`).
+    """
+    if isinstance(spec, GloveBoxScene):
+        return spec
+    if spec == "paper" or spec is True:
+        return GloveBoxScene()
+    if not isinstance(spec, dict):
+        raise ValueError(f"`glovebox` must be 'paper', a dict or a GloveBoxScene, got {spec!r}.")
+    spec = dict(spec)
+    schedule = spec.pop("schedule_h", PAPER_SCHEDULE_H)
+    duration_h = float(spec.pop("duration_h", max(PAPER_DURATION_H, schedule[-1][0] + 20)))
+    law = ContactLaw(**spec.pop("contacts", {}))
+    medium = spec.pop("medium", None)
+    scene_kw = {k: spec.pop(k) for k in ("step_s", "refresh_s") if k in spec}
+    try:
+        box = GloveBox([(float(t) * HOUR, src) for t, src in schedule], **spec)
+    except TypeError as exc:
+        raise ValueError(f"bad glove-box parameters: {exc}") from None
+    return GloveBoxScene(box, law, duration_s=duration_h * HOUR + 6 * HOUR, medium=medium,
+                         **scene_kw)

@@ -199,6 +199,8 @@ class Lab:
         self.generator = Generator(self._generator_changed)
         self.medium = None
         self.set_medium(EmptyMedium() if medium is None else medium)
+        #: Optional ``.update(lab)`` called before each record (the glove box's humidity).
+        self.environment = None
 
     # -- state ----------------------------------------------------------------------------------
     def _generator_changed(self, number, name, old, new):
@@ -206,14 +208,16 @@ class Lab:
         if number == 2 and name == "output":
             self._bar_switched_off = bool(old) and not new
 
-    def set_medium(self, medium):
-        """Fill the cup and the bar's cavity alike with `medium` (the operator's pour)."""
-        for attr in ("effective_mass", "static_mass", "name"):
-            if not hasattr(medium, attr):
-                raise ValueError(f"`medium` must have `.{attr}`, got {medium!r}.")
+    def set_medium(self, medium, bar_medium=None):
+        """Fill the cup and the bar's cavity alike with `medium` (the operator's pour), or the
+        bar's with `bar_medium` (the glove box: the two cavities equilibrate apart)."""
+        for m in (medium, bar_medium):
+            for attr in ("effective_mass", "static_mass", "name"):
+                if m is not None and not hasattr(m, attr):
+                    raise ValueError(f"`medium` must have `.{attr}`, got {m!r}.")
         with self.lock:
             self.medium = medium
-            self.bar.set_medium(medium)
+            self.bar.set_medium(medium if bar_medium is None else bar_medium)
             self._cup_cache = {}
 
     def describe(self):
@@ -307,6 +311,8 @@ class Lab:
         full = self._ranges(channels, ranges)
 
         with self.lock:
+            if self.environment is not None:
+                self.environment.update(self)
             if self._generator_version != self._last_version:
                 self._last_version = self._generator_version
                 self._records_since_change = 0

@@ -13,11 +13,19 @@ from collections import OrderedDict
 
 import numpy as np
 
-from analysis.models import PACKING_FRACTION, PAPER_CUP_HEIGHT, PAPER_CUP_RADIUS, TUNGSTEN_DENSITY
+from analysis.models import (
+    GRANULAR_DEFAULTS,
+    PACKING_FRACTION,
+    PAPER_CUP_HEIGHT,
+    PAPER_CUP_RADIUS,
+    TUNGSTEN_DENSITY,
+    humid_granular_column,
+)
 
 __all__ = [
     "CAVITY_RADIUS", "CAVITY_DEPTH", "TUNGSTEN_DENSITY",
     "Medium", "EmptyMedium", "LiquidMedium", "ViscousMedium", "GranularContinuum",
+    "HumidGranular",
 ]
 
 #: The paper's cavity (cup and bar): diameter 2.54 cm, height 3.07 cm.
@@ -239,3 +247,36 @@ class GranularContinuum(Medium):
         w = np.asarray(omega)
         parts = granular_column(np.atleast_1d(w).astype(complex), split=True, **self.params)
         return {k: (v.reshape(w.shape) if w.ndim else complex(v[0])) for k, v in parts.items()}
+
+
+class HumidGranular(Medium):
+    """Tungsten grains whose contacts are in one humidity-mediated state (`analysis.humidity`).
+
+    ``analysis.models.humid_granular_column`` with the contact properties `contacts`
+    (:meth:`analysis.humidity.ContactLaw.properties` at one time) in the paper's cup; the
+    glove box (:mod:`simulators.glovebox`) makes a new one as the contacts evolve.
+
+    Parameters
+    ----------
+    contacts : dict
+        Contact properties (scalars): solid fraction, stiffness and loss of both populations.
+    dry_sound_speed : float
+        V₀ of the first dry, compacted packing, m/s (fitted: f_g ≈ 2.0 kHz, §`sec:granmdehum`).
+    wall_drag : float
+        η_w of the side-wall boundary layer (the ``"compacted"`` preset's 50 Pa·s).
+    """
+
+    name = "granular-humid"
+    #: V₀ (m/s): the first dry state's main resonance at ≈ 2.0 kHz (Fig. `Mvstime`).
+    DRY_SOUND_SPEED = 234.0
+
+    def __init__(self, contacts, *, dry_sound_speed=DRY_SOUND_SPEED, wall_drag=50.0, **params):
+        super().__init__()
+        self.contacts = {k: float(np.asarray(v)) for k, v in contacts.items()}
+        self.params = {"dry_sound_speed": _positive("dry_sound_speed", dry_sound_speed),
+                       "wall_drag": float(wall_drag), **params}
+        humid_granular_column(np.asarray([1.0]), self.contacts, **self.params)  # validates
+        self.static_mass = float(params.get("static_mass", GRANULAR_DEFAULTS["static_mass"]))
+
+    def _effective_mass(self, omega):
+        return humid_granular_column(omega, self.contacts, **self.params)

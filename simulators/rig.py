@@ -88,6 +88,15 @@ class Rig:
 def _make_lab(scene: str, seed: int, **params):
     if scene not in SCENES:
         raise ValueError(f"`scene` must be one of {SCENES}, got {scene!r}.")
+    glovebox = params.pop("glovebox", None)
+    if glovebox is not None:
+        from .glovebox import make_scene
+
+        environment = make_scene(glovebox)
+        lab = _make_lab(scene, seed, **params)
+        lab.environment = environment
+        environment.update(lab)
+        return lab
     if scene == "granular-dem":
         from .dem.medium import DEMMedium, default_dem_medium  # issue 6
         from .lab import Lab
@@ -120,6 +129,9 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, read_mode: str
     timeouts : {"virtual", "wall"}
         A read with no reply advances the virtual clock (default) or really waits.
     **params
+        ``glovebox``: put cup and bar in the glove box (``"paper"``, a dict of
+        :func:`simulators.glovebox.make_scene` or a ``GloveBoxScene``); then the medium
+        follows the humidity (the scene's own medium is replaced).
         ``noise``, ``cup``, ``shaker``, ``bar``, ``sensors``, ``clock`` go to
         :class:`simulators.lab.Lab`; the rest to the scene's medium (see
         :func:`simulators.scenes.make_lab`: ``liquid``, ``fill_height``, ...).
