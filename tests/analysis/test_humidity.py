@@ -87,7 +87,7 @@ def test_drying_crushes_contacts_irreversibly():
     only_wetting = contact_history(law, t, np.full(t.size, 0.9))
     assert only_wetting.solid[-1] == pytest.approx(law.solid_initial)
     # the crushed state is stiffer and less damped than the first dry one
-    first = law.properties(wet_then_dry.at(0.0))
+    first = law.properties(contact_history(law, t[:2], np.full(2, 0.03)).at(0.0))
     last = law.properties(wet_then_dry.at(t[-1]))
     assert last["solid_fraction"] > first["solid_fraction"]
     assert last["solid_stiffness"] > first["stiffness"] and last["solid_loss"] < first["loss"]
