@@ -38,6 +38,7 @@ import numpy as np
 from scipy import special
 
 from analysis.contacts import kelvin_radius
+from analysis.paper import TEMPERATURE_C
 
 __all__ = ["ContactLaw", "ContactState", "PAPER_CONTACTS", "FITTED", "FOLLOWS", "adsorbed_layers",
            "condensation_gap", "wetted_fraction", "contact_history", "N_MODES"]
@@ -56,7 +57,7 @@ class ContactLaw:
     once on the paper's targets, the rest follow from the cited sources.
     """
 
-    temperature_c: float = 26.5
+    temperature_c: float = TEMPERATURE_C
     gab_c: float = 10.0
     gab_k: float = 0.75
     monolayer: float = 0.28e-9
@@ -170,7 +171,7 @@ def adsorbed_layers(humidity, c=10.0, k=0.75):
     return float(out) if out.ndim == 0 else out
 
 
-def condensation_gap(humidity, film_thickness, temperature_c=26.5):
+def condensation_gap(humidity, film_thickness, temperature_c=TEMPERATURE_C):
     """Widest slit that capillary condensation fills: g_c = r_m(H) + 2t (Eq. `Kelvin`).
 
     The meniscus across a slit is a cylinder of radius half the core width, whose Kelvin

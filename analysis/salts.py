@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from analysis.paper import TEMPERATURE_C
+
 __all__ = ["GREENSPAN", "saturated_salt_humidity", "SALTS", "PAPER_SALTS", "PAPER_SCHEDULE_H",
            "PAPER_DURATION_H",
            "DESICCANT_HUMIDITY"]
@@ -47,7 +49,7 @@ DESICCANT_HUMIDITY = 0.005
 PAPER_SALTS = {"43%": "K2CO3", "73%": "NaCl", "90%": "KNO3"}
 
 
-def saturated_salt_humidity(salt, temperature_c=26.5):
+def saturated_salt_humidity(salt, temperature_c=TEMPERATURE_C):
     """Equilibrium relative humidity over a saturated solution of `salt` (a fraction).
 
     Parameters

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from analysis.humidity import PAPER_CONTACTS, ContactLaw, contact_history
+from analysis.paper import TEMPERATURE_C
 from analysis.salts import PAPER_DURATION_H, PAPER_SCHEDULE_H, saturated_salt_humidity
 from simulators.media import EmptyMedium, HumidGranular
 
@@ -76,7 +77,7 @@ class GloveBox:
         ``{"cup": τ_cup, "bar": τ_bar}``, s (default :data:`CAVITY_TIME_CONSTANTS`).
     """
 
-    def __init__(self, schedule, *, temperature_c=26.5, room_humidity=0.40,
+    def __init__(self, schedule, *, temperature_c=TEMPERATURE_C, room_humidity=0.40,
                  tau_source_s=1.5 * HOUR, tau_leak_s=25.0 * HOUR, swap_s=1200.0,
                  tau_open_s=600.0, tau_cavity_s=None):
         steps = [(float(t), str(src)) for t, src in schedule]
