@@ -52,6 +52,7 @@ from pyvisa_sim.devices import Devices
 from pyvisa_sim.highlevel import SimVisaLibrary
 
 from .faults import Faults
+from .hygrometer import HANDLERS as DMM_HANDLERS
 
 __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "yaml_path", "write_stock_yaml",
            "HANDLERS"]
@@ -60,7 +61,7 @@ __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "yaml_path", "write
 FALLTHROUGH = object()
 
 #: Device YAML files shipped with the package.
-DEVICE_FILES = ("generator.yaml", "acquisition.yaml")
+DEVICE_FILES = ("generator.yaml", "acquisition.yaml", "dmm.yaml")
 
 #: Entries an error queue holds before it overflows (SCPI: the last becomes -350).
 ERROR_QUEUE_LENGTH = 20
@@ -554,6 +555,7 @@ HANDLERS: dict[str, Callable] = {
     "initiate": _h_initiate,
     "fetch_waveforms": _h_fetch_waveforms,
     "overload_status": _h_overload_status,
+    **DMM_HANDLERS,  # the hygrometer's DMMs (simulators/hygrometer.py)
 }
 
 

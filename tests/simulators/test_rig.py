@@ -64,7 +64,8 @@ def empty():
 
 def test_open_rig_interface():
     with open_rig("empty", seed=0, noise=False) as rig:
-        assert set(rig.addresses) == {"generator", "acquisition"}
+        assert set(rig.addresses) == {"generator", "acquisition", "dmm_humidity",
+                                      "dmm_temperature"}
         assert rig.clock is rig.lab.clock
         t0 = rig.clock.time()
         rig.clock.sleep(2.5)
