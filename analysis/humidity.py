@@ -14,9 +14,10 @@ Per contact, driven by the relative humidity H(t) its cavity sees (T = 26.5 °C)
 - **log-time filling** (Ref. Hsu): each gap fills with its own time, the times spread
   log-uniformly over [τ_min, τ_max]; w = mean of `N_MODES` populations each relaxing toward
   w_eq at its rate, so at constant H, w approaches w_eq as ln t for τ_min ≪ t ≪ τ_max;
-- **contact stiffness** relative to the first dry contact, k/k₀ = 1 + A_θ min(θ, θ_ref) + A_w w
-  (surface forces of the structured film — the first θ_ref layers; thicker water is liquid and
-  adds no stiffness — and of the condensate);
+- **contact stiffness** relative to the first dry contact,
+  k/k₀ = 1 + A_θ min(θ, θ_ref)^m exp(−max(θ − θ_ref, 0)/δθ) + A_w w: surface forces of the
+  structured film (the first θ_ref layers), screened by liquid water beyond them (hydration
+  forces decay over about a molecular layer, δθ), and the Laplace pull of the condensate;
 - **film damping** of the wetted part, the contact's loss tangent η = η₀ + B (θ/θ_ref)^n (a
   sheared film dissipates once it is thicker than the one or two structured layers next to the
   solid: steep in θ);
@@ -66,15 +67,17 @@ class ContactLaw:
     tau_film: float = 600.0
     tau_min: float = 360.0
     tau_max: float = 3.6e6
-    stiffening_film: float = 1.0
-    stiffening_bridge: float = 14.0
+    stiffening_film: float = 0.15
+    stiffening_exponent: float = 3.5
+    stiffening_bridge: float = 4.0
+    screening: float = 0.5
     damping_dry: float = 0.11
-    damping_film: float = 0.16
-    damping_exponent: float = 5.6
+    damping_film: float = 0.19
+    damping_exponent: float = 3.3
     theta_ref: float = 2.0
     solid_initial: float = 0.08
     solid_gain: float = 16.0
-    solid_stiffness: float = 5.6
+    solid_stiffness: float = 4.72
     solid_damping: float = 0.02
 
     def __post_init__(self):
@@ -82,7 +85,8 @@ class ContactLaw:
             if not np.isfinite(value):
                 raise ValueError(f"`{name}` must be finite, got {value!r}.")
         positive = ("gab_c", "monolayer", "gap_mean", "gap_std", "tau_film", "tau_min",
-                    "theta_ref", "solid_stiffness", "damping_exponent")
+                    "theta_ref", "solid_stiffness", "damping_exponent", "stiffening_exponent",
+                    "screening")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise ValueError(f"`{name}` must be > 0, got {getattr(self, name)!r}.")
@@ -113,6 +117,13 @@ class ContactLaw:
                                self.temperature_c)
         return wetted_fraction(g_c, self.gap_mean, self.gap_std)
 
+    def surface_force(self, theta):
+        """Relative surface-force stiffening of a film of θ layers: min(θ, θ_ref)^m, screened
+        as exp(−(θ − θ_ref)/δθ) by liquid water beyond the structured layers."""
+        theta = np.asarray(theta, float)
+        return np.minimum(theta, self.theta_ref) ** self.stiffening_exponent \
+            * np.exp(-np.maximum(theta - self.theta_ref, 0.0) / self.screening)
+
     def properties(self, state):
         """Stiffness (relative to the first dry contact) and loss tangent of both populations.
 
@@ -126,7 +137,7 @@ class ContactLaw:
         film_loss = self.damping_film * (theta / self.theta_ref) ** self.damping_exponent
         return {
             "solid_fraction": s,
-            "stiffness": 1 + self.stiffening_film * np.minimum(theta, self.theta_ref)
+            "stiffness": 1 + self.stiffening_film * self.surface_force(theta)
             + self.stiffening_bridge * w,
             "loss": self.damping_dry + film_loss,
             "solid_stiffness": np.full_like(s, self.solid_stiffness),
@@ -258,10 +269,12 @@ PAPER_CONTACTS = ContactLaw()
 FITTED = {
     "dry_sound_speed (simulators.media.HumidGranular)": "f_g ≈ 2.0 kHz in the first dry state",
     "stiffening_film": "f_g rising from ≈ 2.0 kHz (dry) at 43 % (Fig. `Mvstime`)",
+    "stiffening_exponent": "f_g below f₀ at 43 % and above it at 73 %",
     "stiffening_bridge": "f_g above f₀ = 3014 Hz at 73 % and its log-time rise at 90 %",
     "damping_dry": "the width of f_g in the first dry state",
     "damping_film": "the growth of the width with humidity, very broad at 90 %",
-    "damping_exponent": "f_g dropping to ≈ 2.2 kHz at 90 % (broadening)",
+    "damping_exponent": "the width at 90 %: very broad (Q_g ≈ 1)",
+    "screening": "f_g dropping at 90 % (≈ 2.2 kHz in the paper)",
     "solid_initial": "the weak ≈ 4.5 kHz resonance at 43 % and 73 %",
     "solid_gain": "the single sharp f_g ≈ 4.3 kHz after the desiccant",
     "solid_stiffness": "f_g ≈ 4.3 kHz after the desiccant",

@@ -268,7 +268,7 @@ class HumidGranular(Medium):
 
     name = "granular-humid"
     #: V₀ (m/s): the first dry state's main resonance at ≈ 2.0 kHz (Fig. `Mvstime`).
-    DRY_SOUND_SPEED = 234.0
+    DRY_SOUND_SPEED = 254.0
 
     def __init__(self, contacts, *, dry_sound_speed=DRY_SOUND_SPEED, wall_drag=50.0, **params):
         super().__init__()

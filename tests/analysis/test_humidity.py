@@ -100,8 +100,16 @@ def test_stiffness_and_damping_rise_with_humidity():
              for h in (0.03, 0.43, 0.73, 0.90)]
     k = [p["stiffness"] for p in props]
     eta = [p["loss"] for p in props]
-    assert np.all(np.diff(k) > 0) and np.all(np.diff(eta) > 0)
-    assert eta[-1] > 5 * eta[2]   # 90 %: very broad
+    assert np.all(np.diff(k[:3]) > 0) and np.all(np.diff(eta) > 0)
+    # 90 %: liquid water beyond the structured layers screens the surface forces (softer
+    # than at 73 % before the gaps fill) and damps: very broad
+    assert k[3] < k[2] and eta[3] > 3 * eta[2]
+
+
+def test_screened_surface_force():
+    law = ContactLaw(stiffening_exponent=2.0, theta_ref=2.0, screening=0.5)
+    assert law.surface_force(1.5) == pytest.approx(2.25)
+    assert law.surface_force(3.0) == pytest.approx(4.0 * np.exp(-2.0))
 
 
 def test_column_of_two_networks():
