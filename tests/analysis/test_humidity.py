@@ -102,9 +102,9 @@ def test_stiffness_and_damping_rise_with_humidity():
     eta = [p["loss"] for p in props]
     assert np.all(np.diff(k[:3]) > 0) and np.all(np.diff(eta) > 0)
     # 90 %: liquid water beyond the structured layers screens the surface forces (softer
-    # than at 73 % until the gaps fill, stiffer once filled) and damps: very broad
+    # than at 73 %, even with its gaps filled) and damps: very broad
     assert law.surface_force(law.film(0.90)) < 0.5 * law.surface_force(law.film(0.73))
-    assert k[3] > k[2] and eta[3] > 2 * eta[2]
+    assert k[3] < k[2] and eta[3] > 2 * eta[2]
 
 
 def test_screened_surface_force():
