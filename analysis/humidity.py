@@ -22,8 +22,10 @@ Per contact, driven by the relative humidity H(t) its cavity sees (T = 26.5 °C)
   sheared film dissipates once it is thicker than the one or two structured layers next to the
   solid: steep in θ);
 - **solid contact**: a wetted gap that dries pulls its asperities together (the tissue-paper
-  picture of §`sec:granmdehum`, after D'Amour *et al.*): the fraction s of contacts in
-  solid-on-solid contact grows irreversibly, ds = κ_s (1 − s) × (drying of w), from s₀. A
+  picture of §`sec:granmdehum`, after D'Amour *et al.*): in each population j the fraction
+  of contacts in solid-on-solid contact is s_j = max over the past of
+  1 − (1 − s₀) exp(−κ_s ŵ_j (1 − w_j/ŵ_j)^p), ŵ_j the wettest it has been — it grows only
+  as a wetted population dries out (p = `CRUSH_EXPONENT`), and keeps what it reached (irreversible); s = mean of s_j. A
   solid contact has stiffness K_s k₀ and loss η_s + B (θ/θ_ref)^n.
 
 `ContactLaw` holds the parameters (which are fitted to the paper's targets and which follow is
@@ -46,6 +48,9 @@ __all__ = ["ContactLaw", "ContactState", "PAPER_CONTACTS", "FITTED", "FOLLOWS", 
 
 #: Populations of gaps (log-uniform filling times) in the log-time kernel.
 N_MODES = 16
+#: The meniscus crushes asperities as it finally evaporates: the drying of a population that
+#: has gone from ŵ to w counts as ŵ (1 − w/ŵ)^p (a half-dried one a sixteenth of a dry one).
+CRUSH_EXPONENT = 4
 #: Smallest humidity the Kelvin radius is evaluated at (below it nothing condenses).
 _H_FLOOR = 1e-6
 
@@ -66,7 +71,7 @@ class ContactLaw:
     gap_std: float = 5e-9
     tau_film: float = 600.0
     tau_min: float = 360.0
-    tau_max: float = 3.6e6
+    tau_max: float = 3.6e5
     stiffening_film: float = 0.15
     stiffening_exponent: float = 3.5
     stiffening_bridge: float = 4.0
@@ -76,7 +81,7 @@ class ContactLaw:
     damping_exponent: float = 3.3
     theta_ref: float = 2.0
     solid_initial: float = 0.08
-    solid_gain: float = 16.0
+    solid_gain: float = 30.0
     solid_stiffness: float = 4.72
     solid_damping: float = 0.02
 
@@ -225,8 +230,8 @@ def contact_history(law, time, humidity):
     Notes
     -----
     Each step is exact for H constant over it (taken at the step's midpoint): every
-    population relaxes as x → x_eq + (x − x_eq) e^(−Δt/τ); the drying of each gap
-    population, max(0, −Δw_j), crushes contacts: 1 − s → (1 − s) e^(−κ_s Σ_j max(0, −Δw_j)/N).
+    population relaxes as x → x_eq + (x − x_eq) e^(−Δt/τ); then the crushed fractions s_j are
+    updated from the drying ŵ_j − w_j of each population (module docstring).
     The error is second order in the step (checked by halving it in the tests).
     """
     if not isinstance(law, ContactLaw):
@@ -253,11 +258,16 @@ def contact_history(law, time, humidity):
     w_eq = law.wetted_equilibrium(h_mid)
     decay_film = np.exp(-dt / law.tau_film)
     decay = np.exp(-dt[:, None] / taus[None, :])
+    peak = modes[0].copy()                     # wettest state of each population so far
+    crushed = np.full(N_MODES, law.solid_initial)
     for i in range(n - 1):
         theta[i + 1] = th_eq[i] + (theta[i] - th_eq[i]) * decay_film[i]
         modes[i + 1] = w_eq[i] + (modes[i] - w_eq[i]) * decay[i]
-        dried = np.maximum(modes[i] - modes[i + 1], 0.0).mean()
-        solid[i + 1] = 1 - (1 - solid[i]) * np.exp(-law.solid_gain * dried)
+        np.maximum(peak, modes[i + 1], out=peak)
+        dried = peak * (1 - modes[i + 1] / np.where(peak > 0, peak, 1.0)) ** CRUSH_EXPONENT
+        np.maximum(crushed, 1 - (1 - law.solid_initial) * np.exp(-law.solid_gain * dried),
+                   out=crushed)
+        solid[i + 1] = crushed.mean()
     return ContactState(t, H, theta, modes.mean(axis=1), solid, modes)
 
 
@@ -287,7 +297,7 @@ FOLLOWS = {
     "gab_c, gab_k": "typical GAB constants of water on oxides (c ≈ 10, k ≈ 0.75)",
     "monolayer": "one layer of water, 0.28 nm",
     "gap_mean, gap_std": "the AFM asperities of 10–20 nm (Fig. `surface_roughness`)",
-    "tau_max": "longer than the campaign (the filling never ends, Ref. Hsu)",
+    "tau_max": "about the campaign's length, 100 h (the filling goes on through a stage)",
     "tau_film": "minutes: adsorption of a few layers",
     "theta_ref": "two structured water layers",
 }

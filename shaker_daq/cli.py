@@ -253,6 +253,8 @@ def _station(args):
 def _prompt_operator(action):
     text = {"empty": "Empty the cup and the bar's cavity", "fill": "Fill the cup and the "
             "bar's cavity with the sample"}.get(action, action)
+    if action.startswith("swap:"):
+        text = f"Swap the glove box's pan for {action[5:]} (saturated solution or desiccant)"
     try:
         input(f"{text}, then press Enter ")
     except (EOFError, OSError):  # no terminal (stdin closed, redirected or captured)

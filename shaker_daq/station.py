@@ -75,8 +75,9 @@ class Station:
     clock : object
         ``.time()`` and ``.sleep(s)``: :class:`shaker_daq.clock.WallClock` or the virtual one.
     operator : callable, optional
-        ``operator(action)`` with action ``"empty"`` (empty the cup and the bar's cavity) or
-        ``"fill"`` (fill them with the sample). Defaults to doing nothing.
+        ``operator(action)`` with action ``"empty"`` (empty the cup and the bar's cavity),
+        ``"fill"`` (fill them with the sample) or ``"swap:<source>"`` (put the salt solution
+        or desiccant `source` in the glove box). Defaults to doing nothing.
     info : dict
         How to reopen this station (stored in the file, used by :func:`resume`):
         ``{"kind": "virtual", "scene", "seed", "params"}`` or ``{"kind": "visa", ...}``.
@@ -102,6 +103,8 @@ class Station:
                 lab.set_medium(EmptyMedium())
             elif action == "fill":
                 lab.set_medium(filled if filled is not None else EmptyMedium())
+            elif action.startswith("swap:"):
+                pass  # the virtual glove box follows its schedule by itself
             else:
                 raise ValueError(f"unknown operator action {action!r}; use 'empty' or 'fill'.")
 

@@ -43,7 +43,7 @@ HOUR = 3600.0
 #: Vapour equilibration time of the grains in each cavity, s (assumed: the bar's cavity is
 #: deeper in the box's still air and under the bar; the paper says only that the cup is
 #: faster).
-CAVITY_TIME_CONSTANTS = {"cup": 1.0 * HOUR, "bar": 5.0 * HOUR}
+CAVITY_TIME_CONSTANTS = {"cup": 1.0 * HOUR, "bar": 3.0 * HOUR}
 
 
 @dataclass(frozen=True)

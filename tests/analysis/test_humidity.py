@@ -61,8 +61,8 @@ def test_log_time_filling_matches_the_log_uniform_kernel():
     # N_MODES discrete populations stand for the continuous spread: ≈ 2 % at 16
     assert N_MODES == 16
     assert np.max(np.abs(got - exact)) < 0.03
-    # ≈ log time: equal increments per decade in the middle of the range
-    mid = np.interp([HOUR, 10 * HOUR, 100 * HOUR], t, st.wetted)
+    # ≈ log time: equal increments per half decade in the middle of the range
+    mid = np.interp([HOUR, np.sqrt(10) * HOUR, 10 * HOUR], t, st.wetted)
     assert np.diff(mid)[1] == pytest.approx(np.diff(mid)[0], rel=0.15)
 
 
