@@ -27,6 +27,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from analysis import paper
 from analysis.campaign import bar_like, mass_resonances
@@ -46,6 +47,8 @@ __all__ = ["CampaignPlan", "GloveBoxCampaign", "paper_plan", "load_plan", "read_
 
 PROCEDURE = "GloveBoxCampaign"
 HOUR = 3600.0
+#: Hygrometer log interval while waiting between epochs, s.
+LOG_INTERVAL_S = 1800.0
 #: Epochs of the paper's campaign (h): every 5 h, and 1.5 h / 5 h after each swap.
 PAPER_EPOCHS_H = (3.0, 8.0, 11.0, 16.0, 22.0, 28.0, 34.0, 39.0, 42.0, 45.0, 51.0, 58.0, 65.0,
                   72.0, 79.0, 82.0, 85.0, 90.0, 96.0, 104.0, 107.0, 110.0, 115.0, 120.0, 124.0)
@@ -163,13 +166,20 @@ class GloveBoxCampaign:
         self.on_epoch = on_epoch
         self.progress = progress
         self.epochs: list[dict] = []
+        self.log: list[tuple] = []  # (hour, humidity, °C) of the hygrometer between epochs
         self.status, self.message = "running", ""
 
     # ---- the run -------------------------------------------------------------------------
     def run(self):
         """Run (or continue) every epoch; returns a :class:`~shaker_daq.engine.Result`."""
         t_wall = time.time()
+        # small least-squares per point: BLAS threads only contend (4 epochs: 27 s → 7.5 s CPU)
+        with threadpool_limits(1):
+            return self._run(t_wall)
+
+    def _run(self, t_wall):
         try:
+            self._write()
             if self.calibration is None:
                 self.calibration = self._calibrate()
                 self._write()
@@ -217,10 +227,10 @@ class GloveBoxCampaign:
         previous = plan.source_at(plan.epochs_h[k - 1]) if k else plan.schedule_h[0][1]
         for t, src in plan.schedule_h:
             if (plan.epochs_h[k - 1] if k else 0.0) < t <= hour and src != previous:
-                st.clock.sleep(max(0.0, t * HOUR - st.clock.time()))
+                self._wait(t * HOUR, hyg)
                 st.act(f"swap:{src}")
                 previous = src
-        st.clock.sleep(max(0.0, hour * HOUR - st.clock.time()))
+        self._wait(hour * HOUR, hyg)
         self._reset_instruments()
         rec = {"index": k, "hour": hour, "source": plan.source_at(hour),
                "start_s": st.clock.time()}
@@ -250,6 +260,16 @@ class GloveBoxCampaign:
         if self.progress:
             print(_line(rec), flush=True)
         return rec
+
+    def _wait(self, until_s, hyg):
+        """Wait until `until_s`, logging the hygrometer every `LOG_INTERVAL_S`."""
+        clock = self.station.clock
+        while clock.time() < until_s - 1e-9:
+            self.control.checkpoint()
+            clock.sleep(min(LOG_INTERVAL_S, until_s - clock.time()))
+            if hyg is not None:
+                h, t = hyg.read()
+                self.log.append((clock.time() / HOUR, h, t))
 
     def _reset_instruments(self):
         """*RST the generator and the acquisition: every epoch starts from the same state
@@ -286,6 +306,14 @@ class GloveBoxCampaign:
                                                 if k not in ("cup", "bar")})
             if self.epochs:
                 _series(e, self.epochs)
+            hl = e.create_group("humidity_log")
+            hl.attrs.update(NX_class="NXdata", signal="humidity", axes="time")
+            arr = np.asarray(self.log, float).reshape(-1, 3)
+            for i, (n, unit, long) in enumerate((("time", "h", "elapsed time"),
+                                                 ("humidity", "1", "relative humidity"),
+                                                 ("temperature", "degC", "temperature"))):
+                ds = hl.create_dataset(n, data=arr[:, i])
+                ds.attrs.update(units=unit, long_name=long)
         os.replace(tmp, self.out)
 
 
@@ -371,6 +399,10 @@ def read_campaign(path):
             rec["cup"] = {n: g["cup"][n][()] for n in g["cup"]}
             rec["bar"] = {n: g["bar"][n][()] for n in g["bar"]}
             out["epochs"].append(rec)
+        hl = e.get("humidity_log")
+        out["humidity_log"] = None if hl is None else {
+            "hour": hl["time"][()], "humidity": hl["humidity"][()],
+            "temperature_c": hl["temperature"][()]}
     out["summary"] = [_summary(r) for r in out["epochs"]]
     return out
 
@@ -385,6 +417,11 @@ def resume_campaign(path, station=None, *, progress=False):
     camp = GloveBoxCampaign(station, plan, out=path, calibration=data["calibration"],
                             settings=Settings.from_dict(data["settings"]), progress=progress)
     camp.epochs = data["epochs"]
+    log = data["humidity_log"]
+    if log is not None and camp.epochs:  # the log up to the last finished epoch
+        keep = log["hour"] <= camp.epochs[-1]["hour"] + 1e-9
+        camp.log = [tuple(map(float, r)) for r in zip(log["hour"][keep], log["humidity"][keep],
+                                                       log["temperature_c"][keep], strict=True)]
     if data["status"] == "complete":
         camp.status = "complete"
         return Result(PROCEDURE, "complete", "", str(path), {"epochs": camp.epochs},

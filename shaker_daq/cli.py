@@ -1,6 +1,6 @@
 """Command line interface ``shaker-daq``.
 
-Subcommands: ``demo``, ``sweep``, ``bar-scan``, ``ringdown``, ``analyze``, ``resume``,
+Subcommands: ``demo``, ``sweep``, ``bar-scan``, ``ringdown``, ``campaign``, ``analyze``, ``resume``,
 ``panel``. Every flag can also come from a TOML file (``--config FILE.toml``): top-level keys
 apply to every subcommand, a table named after the subcommand (``[sweep]``, ``[bar-scan]``)
 overrides them, and flags given on the command line override both. Keys are the long flag
@@ -22,6 +22,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -151,6 +152,28 @@ def build_parser():
     p.add_argument("--q-scan", type=float, default=None, help="the scan's Q (for comparison)")
     p.add_argument("--duration", type=float, default=None, help="record length, s")
     p.add_argument("--modes", type=int, default=1, help="modes to fit")
+    p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
+                   help="TOML file of flag values")
+
+    p = sub.add_parser("campaign", help="the glove-box campaign (§sec:granmdehum): cup sweep, "
+                                        "bar scan, ring-down and prediction at each epoch")
+    p.add_argument("--scene", choices=("granular",), default="granular",
+                   help="virtual rig in the glove box (the continuum granular column)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--schedule", default="paper",
+                   help="'paper' (dry, 43 %%, 73 %%, 90 %%, desiccant over 125 h) or a TOML "
+                        "file: schedule = [[hour, source], ...], epochs = [hours]")
+    p.add_argument("--generator", default=None, help="VISA address (real rig)")
+    p.add_argument("--acquisition", default=None, help="VISA address (real rig)")
+    p.add_argument("--dmm-humidity", default=None, help="VISA address of the DMM on the "
+                   "transmitter's humidity output (real rig)")
+    p.add_argument("--dmm-temperature", default=None, help="... on its temperature output")
+    p.add_argument("--visa-library", default="", help="pyvisa library (real rig)")
+    p.add_argument("--out", required=True, help="the campaign's NeXus file")
+    p.add_argument("--figures", metavar="DIR", default=None,
+                   help="write glove_box.png, Mvstime.png, decay_rate.png there")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
 
@@ -473,8 +496,57 @@ def _unreadable(command, path, exc):
     return EXIT_FILE
 
 
+def cmd_campaign(args):
+    from shaker_daq.campaign import GloveBoxCampaign, load_plan, paper_plan
+    from shaker_daq.station import Station
+
+    plan = paper_plan() if args.schedule == "paper" else load_plan(args.schedule)
+    out = Path(args.out)
+    if out.exists() and not args.overwrite:
+        raise UsageError(f"{out} exists: continue it with `shaker-daq resume {out}`, or add "
+                         "--overwrite.")
+    if args.generator or args.acquisition:
+        if not (args.generator and args.acquisition):
+            raise UsageError("give both --generator and --acquisition for real instruments.")
+        station = Station.visa(args.generator, args.acquisition, args.visa_library,
+                               operator=_prompt_operator)
+        for role in ("dmm_humidity", "dmm_temperature"):
+            if getattr(args, role):
+                station.addresses[role] = getattr(args, role)
+    else:
+        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox())
+    t0, c0 = time.time(), time.process_time()
+    with station:
+        res = GloveBoxCampaign(station, plan, out=out, progress=not args.no_progress).run()
+    print(f"{res.procedure}: {res.status}{' (' + res.message + ')' if res.message else ''}; "
+          f"{len(res.points['epochs'])} epochs in {time.time() - t0:.1f} s wall, "
+          f"{time.process_time() - c0:.1f} s CPU -> {out}")
+    if args.figures and res.points["epochs"]:
+        from shaker_daq.campaign_report import plot_campaign
+
+        for path in plot_campaign(out, args.figures):
+            print(f"  wrote {path}")
+    return STATUS_EXIT.get(res.status, 1) if res.status != "complete" else EXIT_OK
+
+
 def cmd_analyze(args):
+    from shaker_daq.campaign import is_campaign_file
     from shaker_daq.report import analyze_file, plot_file, print_summary
+
+    if is_campaign_file(args.file):
+        from shaker_daq.campaign import read_campaign
+        from shaker_daq.campaign_report import format_campaign, plot_campaign
+
+        data = read_campaign(args.file)
+        if args.json:
+            print(json.dumps({k: data[k] for k in ("status", "message", "plan", "calibration",
+                                                   "summary")}, indent=1, default=str))
+        else:
+            print(format_campaign(data))
+        if args.plot and data["epochs"]:
+            for path in plot_campaign(args.file, Path(args.plot).with_suffix("")):
+                print(f"  wrote {path}")
+        return EXIT_OK if data["status"] == "complete" else STATUS_EXIT.get(data["status"], 1)
 
     try:
         summary = analyze_file(args.file)
@@ -499,9 +571,16 @@ def cmd_analyze(args):
 
 
 def cmd_resume(args):
+    from shaker_daq.campaign import is_campaign_file, resume_campaign
     from shaker_daq.report import is_prediction_file
     from shaker_daq.resume import resume
     from shaker_daq.storage import read_run
+
+    if is_campaign_file(args.file):
+        res = resume_campaign(args.file, progress=not args.no_progress)
+        print(f"{res.procedure}: {res.status}; {len(res.points['epochs'])} epochs in "
+              f"{args.file}")
+        return EXIT_OK if res.ok else STATUS_EXIT.get(res.status, 1)
 
     if is_prediction_file(args.file):
         print(f"{args.file} holds a prediction (complete, not a run); nothing to resume.")
@@ -530,6 +609,7 @@ def cmd_panel(args):
 
 
 COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
+            "campaign": cmd_campaign,
             "ringdown": cmd_ringdown, "analyze": cmd_analyze, "resume": cmd_resume,
             "panel": cmd_panel}
 
