@@ -37,7 +37,7 @@ def mass_resonances(freq_hz, effective_mass, *, band_hz=None, min_q=MIN_Q, rtol=
     min_q : float
         Smallest Q kept.
     rtol : float, optional
-        AAA tolerance (default 3 × the estimated noise, at least 1e-6).
+        AAA tolerance (default 3 × the estimated noise, within [1e-6, 1e-2]).
 
     Returns
     -------
@@ -50,8 +50,8 @@ def mass_resonances(freq_hz, effective_mass, *, band_hz=None, min_q=MIN_Q, rtol=
     if m.size != f.size:
         raise ValueError("`freq_hz` and `effective_mass` must have the same length.")
     lo, hi = (f[0], f[-1]) if band_hz is None else (float(band_hz[0]), float(band_hz[1]))
-    if rtol is None:
-        rtol = max(1e-6, 3 * estimate_noise(m))
+    if rtol is None:  # a sparse sweep's noise estimate can exceed 1: keep AAA meaningful
+        rtol = min(max(1e-6, 3 * estimate_noise(m)), 1e-2)
     g = continuation(2 * np.pi * f, m, method="aaa", rtol=rtol)
     poles = np.atleast_1d(g.poles())
     res = np.atleast_1d(g.residues())

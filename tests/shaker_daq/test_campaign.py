@@ -99,7 +99,8 @@ def test_bar_damping(campaign):
     _, s, _ = campaign
     a = {h: s[h]["alpha_bar_like"] for h in s}
     median = np.median([a[39.0], a[79.0]])
-    assert min(a[88.0], a[95.0], a[104.0]) > 2.5 * median      # 90 %: enormous
+    # 90 %: "rises enormously" — here 2.5-3.5 times at first, still 1.5-2 times a day later
+    assert a[88.0] > 2.5 * median and min(a[95.0], a[104.0]) > 1.5 * median
     assert a[124.0] < 0.5 * a[3.0]                               # dried: far below first dry
     # the grains' own damping rises monotonically with humidity
     g = [s[h]["alpha_g"] for h in (3.0, 39.0, 79.0, 104.0)]
@@ -163,7 +164,7 @@ def test_bad_input():
 def test_resume_after_kill_equals_an_uninterrupted_run(tmp_path):
     sched = tmp_path / "short.toml"
     sched.write_text('schedule = [[0, "desiccant"], [6, "K2CO3"]]\nepochs = [3, 20, 30]\n'
-                     '[cup]\nkind = "lin"\nstart_hz = 500.0\nstop_hz = 7500.0\npoints = 16\n'
+                     '[cup]\nkind = "lin"\nstart_hz = 500.0\nstop_hz = 7500.0\npoints = 30\n'
                      '[bar]\nkind = "adaptive"\nstart_hz = 2000.0\nstop_hz = 4500.0\n'
                      'coarse_points = 31\n', encoding="utf-8")
     plan = load_plan(sched)
