@@ -268,8 +268,9 @@ class GloveBoxCampaign:
             self.control.checkpoint()
             clock.sleep(min(LOG_INTERVAL_S, until_s - clock.time()))
             if hyg is not None:
+                now = clock.time()  # the reading's time: its start (resume keeps ≤ an epoch)
                 h, t = hyg.read()
-                self.log.append((clock.time() / HOUR, h, t))
+                self.log.append((now / HOUR, h, t))
 
     def _reset_instruments(self):
         """*RST the generator and the acquisition: every epoch starts from the same state
