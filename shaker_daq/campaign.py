@@ -408,7 +408,7 @@ def read_campaign(path):
     return out
 
 
-def resume_campaign(path, station=None, *, progress=False):
+def resume_campaign(path, station=None, *, progress=False, control=None):
     """Continue an interrupted campaign from its first missing epoch."""
     data = read_campaign(path)
     plan = CampaignPlan.from_dict(data["plan"])
@@ -416,7 +416,8 @@ def resume_campaign(path, station=None, *, progress=False):
     if own:
         station = Station.from_info(data["station"])
     camp = GloveBoxCampaign(station, plan, out=path, calibration=data["calibration"],
-                            settings=Settings.from_dict(data["settings"]), progress=progress)
+                            settings=Settings.from_dict(data["settings"]), control=control,
+                            progress=progress)
     camp.epochs = data["epochs"]
     log = data["humidity_log"]
     if log is not None and camp.epochs:  # the log up to the last finished epoch
