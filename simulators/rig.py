@@ -39,8 +39,10 @@ class Rig:
     resource_manager : pyvisa.ResourceManager
         Opens :attr:`addresses` with plain pyvisa or the drivers.
     addresses : dict
-        ``{"generator": ..., "scope": ..., "acquisition": ...}`` VISA resource names (the
-        acquisition is the invented DAQ, kept until the procedures move to the scope).
+        ``{"generator": ..., "scope": ..., "acquisition": ..., "dmm_humidity": ...,
+        "dmm_temperature": ...}`` VISA resource names (the acquisition is the invented DAQ,
+        kept until the procedures move to the scope; the DMMs read the glove box's
+        transmitter).
     faults : Faults
         Fault injection (``rig.faults.inject("timeout", after_commands=3)``).
     """
