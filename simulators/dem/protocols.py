@@ -1,8 +1,9 @@
 """Preparation protocols (paper §`sec:samphand`), scaled in time, and `prepare` with caching.
 
 `prepare(scene, protocol="pour", **schedule)` pours the grains and lets them settle, then
-applies the further protocols named (``"tap"``, ``"vibrate"``, ``"compact"``, or a sequence
-such as ``("vibrate", "tap")``), and returns the static `Packing`. Results are cached by a hash
+applies the further protocols named (``"tap"``, ``"vibrate"``, ``"compact"``, ``"pressure"``
+— the paper's MD preparation, `confine` — or a sequence such as ``("vibrate", "tap")``), and
+returns the static `Packing`. Results are cached by a hash
 of the scene, protocol, schedule and engine version (`simulators.dem.config.cache_dir`).
 
 Time scaling. The paper's schedules last minutes (2 min per vibration step; 1000 stress cycles
@@ -36,11 +37,13 @@ import numpy as np
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
 from simulators.dem.detect import plane
+from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
+from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-1"
-PROTOCOLS = ("pour", "tap", "vibrate", "compact")
+ENGINE_VERSION = "numba-2"  # 2: packings taken to the static criterion
+PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
 # ------------------------------------------------------------------ helpers
@@ -142,22 +145,22 @@ def settle(sim, scene, *, settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, ma
             "kinetic_energy_ratio": float(last[1]), "unbalanced_force_ratio": float(last[2])}
 
 
-def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=40,
-          stage_crossings=25, final_crossings=120, ramp_drag=3.0, settle_drag=0.5, final_drag=0.0,
-          spin_drag=1.0,
-          prep_restitution=0.3, restitution=None, settle_ke=C.SETTLE_KE,
-          settle_force=C.SETTLE_FORCE, progress=None):
-    """Re-equilibrate at the true stiffness.
+def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=10,
+          stage_crossings=25, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
+          static_crossings=40, static_tol=0.1 * C.STATIC_FORCE, static_drag=0.0,
+          settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, progress=None):
+    """Re-equilibrate at the true stiffness and take the packing to rest (`simulators.dem.static`).
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
     frictional walls that expansion reverses the wall friction or wedges the packing. So: reduce
     gravity to `low_gravity` × g and make the walls frictionless, stiffen step by step
-    (`stiffen`) settling at each, restore the wall friction (springs from zero), ramp gravity
-    back to g over `ramp_crossings` sound-crossing times with a drag `ramp_drag`/crossing
-    time (the column compresses monotonically, as when it was filled, mobilising the wall
-    friction: the Janssen effect), settle with the scene's own contact damping and a drag
-    `settle_drag`/crossing time, then with no drag on translations (`final_drag`) and a drag
-    `spin_drag`/crossing time on rotations only, until static.
+    (`stiffen`, the Mindlin springs rescaled so that tangential forces are continuous)
+    settling at each, restore the wall friction (springs from zero), ramp gravity back to g
+    over `ramp_crossings` sound-crossing times with a drag `ramp_drag`/crossing time (the
+    column compresses monotonically, as when it was filled, mobilising the wall friction: the
+    Janssen effect), then minimise with FIRE (a drag of `static_drag`/crossing time) and
+    Newton (`settle_static`, at most `static_crossings` crossing times of FIRE steps per round)
+    to `static_tol` × each grain's weight.
     """
     info = []
     g0 = sim.gravity.copy()
@@ -181,18 +184,12 @@ def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_cross
     for k in range(1, nramp + 1):
         sim.gravity = g0 * (low_gravity + (1 - low_gravity) * k / nramp)
         sim.run(ns, progress=progress)
+    info.append({"ramp_steps": nramp * ns})
     sim.gravity = g0.copy()
     e = scene.damping.get("restitution", C.RESTITUTION) if restitution is None else restitution
-    _set_damping(sim, e, settle_drag / tc)
-    info.append(settle(sim, scene, settle_ke=settle_ke, settle_force=settle_force,
-                       max_time=final_crossings * tc, progress=progress))
-    # then without the drag on translations (it would carry weight while anything creeps);
-    # spins about the contact normals (and a rattler's) are undamped for point contacts, so a
-    # drag on ω alone stays on: it stops them without touching the static balance of forces
-    _set_damping(sim, e, final_drag / tc)
-    sim.rotational_damping = spin_drag / tc
-    info.append(settle(sim, scene, settle_ke=settle_ke, settle_force=settle_force,
-                       max_time=final_crossings * tc / 2, progress=progress))
+    _set_damping(sim, e, static_drag / tc)
+    info.append(settle_static(sim, tol=static_tol, max_steps=_steps(sim, static_crossings * tc),
+                              progress=progress))
     return info
 
 
@@ -357,7 +354,102 @@ def compact(sim, scene, *, static=59.2e3, peaks=(39.5e3, 79e3, 118.5e3, 79e3, 39
     return {"peaks": list(peaks), "cycles": cycles, "static": static}
 
 
-STAGES = {"tap": tap, "vibrate": vibrate, "compact": compact}
+def _mean_stress(sim, scene, lid):
+    """Stress tensor (Pa) of the grains below the lid, from their contacts (Love–Weber)."""
+    z = next(w["point"][2] for w in sim.current_walls() if w["name"] == lid)
+    return stress_tensor(sim.to_packing(geometry=scene.geometry), scene.footprint() * z)
+
+
+def _compress(sim, scene, pressure, tolerance, soft, overpress, window, max_iterations, drag,
+              prep_restitution, progress):
+    """`confine`'s first part: frictionless grains without gravity under a servo lid at the
+    mean stress `pressure` (at moduli × `soft`, stresses × `soft`); the lid stays on.
+    Returns (the friction coefficients switched off, the servo's history)."""
+    keep = {k: (sim.material.get(k, 0.0), sim.wall_material.get(k, 0.0))
+            for k in ("friction", "rolling_friction")}
+    for k in keep:
+        sim.material[k] = sim.wall_material[k] = 0.0
+    sim.gravity = np.zeros(3)
+    sim.set_stiffness(soft)
+    A = scene.footprint()
+    target = soft * pressure
+    _add_lid(sim, "lid", "plug", float(np.sum(sim.m)), -overpress * target * A)
+    b = sim.body_index("lid")
+    h = _top(sim)
+    rho = sim.material["density"]
+
+    def crossing(sig):  # sound crossing of the fill at a stress sig (Hertz: K ~ E*^{2/3} σ^{1/3})
+        return h / math.sqrt(sim.E_star ** (2 / 3) * sig ** (1 / 3) / (0.6 * rho))
+
+    tc = crossing(overpress * target)
+    _set_damping(sim, prep_restitution, drag / tc)
+    sim.run(_steps(sim, 300 * tc), chunk=_steps(sim, 10 * tc), progress=progress)
+    sim.bfext[b] = -target * A
+    tc = crossing(target)
+    _set_damping(sim, prep_restitution, drag / tc)
+    sim.run(_steps(sim, 50 * tc), progress=progress)
+    history = []
+    for _ in range(max_iterations):
+        snaps = []
+        for _ in range(window):
+            sim.run(_steps(sim, 5 * tc), progress=progress)
+            snaps.append(_mean_stress(sim, scene, "lid"))
+        sig = np.mean(snaps, axis=0)
+        p = float(np.trace(sig)) / 3
+        history.append({"pressure": p / soft, "spread": float(np.std([np.trace(s) / 3 for s in
+                                                                       snaps])) / soft,
+                        "stress_diagonal": (np.diag(sig) / soft).tolist(),
+                        "lid_stress": float(-sim.bfext[b] / A / soft)})
+        if abs(p / target - 1) < tolerance:
+            break
+        sim.bfext[b] *= target / p
+    return keep, history
+
+
+def confine(sim, scene, *, pressure=100e3, tolerance=0.01, soft=1e-3, overpress=10.0,
+            window=6, max_iterations=8, drag=0.3, prep_restitution=0.3, progress=None):
+    """The paper's MD preparation (§`sec:simulations`, the method of Makse et al. [mgjs]): a
+    frictionless packing at the pressure p = tr σ/3 = `pressure` (Pa), then friction, wall
+    friction and gravity are added.
+
+    Gravity and all friction are switched off and a free lid (the grains' mass) pushes the
+    grains down: first at `overpress` × P (the frictionless grains jam quickly), then at a
+    stress σ_zz servo-adjusted (σ_zz ← σ_zz P/p̄) until the mean p̄ over `window` snapshots,
+    5 sound-crossing times apart, of the grains' stress tensor (`stress_tensor` of their
+    contacts over the volume under the lid) is within `tolerance` of P; the lid's own σ_zz
+    is the check (the stress tensor's σ_zz must equal it). The compression runs at Young's
+    moduli × `soft` with every stress × `soft`: Hertz forces scale with E at fixed overlaps,
+    so this is the same packing as at the true moduli and P (P/E* sets the distance from
+    jamming), to which it is then stiffened exactly. Friction (springs from zero) comes back,
+    the lid is lifted and gravity restored; `relax` then brings the column to rest under its
+    weight (the side walls take their share as it settles: the Janssen effect)."""
+    if not (pressure > 0 and 0 < tolerance <= 0.02 and 0 < soft <= 1 and overpress >= 1
+            and window >= 1 and max_iterations >= 1):
+        raise ValueError("confine: need pressure > 0 (Pa), 0 < tolerance ≤ 0.02, 0 < soft ≤ 1, "
+                         "overpress ≥ 1, window ≥ 1, max_iterations ≥ 1")
+    g0 = sim.gravity.copy()
+    keep, history = _compress(sim, scene, pressure, tolerance, soft, overpress, window,
+                              max_iterations, drag, prep_restitution, progress)
+    last = history[-1]
+    if not abs(last["pressure"] / pressure - 1) < tolerance:
+        raise RuntimeError(f"confine: the pressure reached {last['pressure']:.4g} Pa after "
+                           f"{len(history)} servo steps, target {pressure:.4g} Pa ± "
+                           f"{100 * tolerance:g} %")
+    b = sim.body_index("lid")
+    sim.set_stiffness(1.0)
+    sim.bfext[b] /= soft
+    for k, (mu, mu_w) in keep.items():
+        sim.material[k], sim.wall_material[k] = mu, mu_w
+    sim.hist[:] = 0.0
+    sim.whist[:] = 0.0
+    sim.remove_walls(["lid"])
+    sim.gravity = g0
+    return {"pressure_target": float(pressure), "pressure": last["pressure"],
+            "pressure_spread": last["spread"], "stress_diagonal": last["stress_diagonal"],
+            "lid_stress": last["lid_stress"], "iterations": history}
+
+
+STAGES = {"tap": tap, "vibrate": vibrate, "compact": compact, "pressure": confine}
 
 
 # ------------------------------------------------------------------ engines
@@ -421,10 +513,9 @@ class NumbaEngine(Engine):
         elapsed = time.perf_counter() - t0
         prov = {"engine": self.name, "engine_version": ENGINE_VERSION, "protocol": list(protocol),
                 "seed": scene.seed, "parameters": {"scene": scene.params(), "schedule": schedule},
-                "log": log, "steps": sim.steps, "elapsed_s": elapsed,
-                "settled": bool(log["relax"][-1]["settled"]) if "relax" in log else None}
+                "log": log, "steps": sim.steps, "elapsed_s": elapsed}
         geo = {k: v for k, v in scene.geometry.items()}
-        return sim.to_packing(geometry=geo, provenance=prov)
+        return finish(sim, geo, prov, log.get("relax", [{}])[-1])
 
 
 ENGINES = {"numba": NumbaEngine}
@@ -437,15 +528,37 @@ def _key(scene, protocol, schedule, engine):
     return hashlib.sha256(blob).hexdigest()[:20]
 
 
-def prepare(scene, protocol="pour", *, engine=None, cache=True, progress=None, **schedule):
+def _engine(engine, mpi_ranks):
+    """The `Engine` named ("numba", "lammps"), given as an instance, or the default."""
+    if engine is not None and not isinstance(engine, str):
+        if mpi_ranks is not None:
+            raise ValueError("`mpi_ranks` goes with engine='lammps'; an Engine instance has its own")
+        return engine
+    name = engine or "numba"
+    if name == "lammps":
+        from simulators.dem.lammps import LammpsEngine  # here: that module builds on this one
+
+        return LammpsEngine(mpi_ranks=1 if mpi_ranks is None else mpi_ranks)
+    if name != "numba":
+        raise ValueError(f"`engine` must be 'numba', 'lammps' or an Engine, got {engine!r}")
+    if mpi_ranks not in (None, 1):
+        raise ValueError("`mpi_ranks` goes with engine='lammps' (the numba engine runs on one machine)")
+    return NumbaEngine()
+
+
+def prepare(scene, protocol="pour", *, engine=None, mpi_ranks=None, cache=True, progress=None,
+            **schedule):
     """Prepare a static packing of `scene` by `protocol` (module docstring).
 
     Parameters
     ----------
     scene : `Scene` from `simulators.dem.cup_scene` / `box_scene`
-    protocol : "pour", "tap", "vibrate", "compact" or a sequence of them (pouring first is
-        implied), e.g. ``("vibrate", "tap")``
-    engine : an `Engine` (default `NumbaEngine`)
+    protocol : "pour", "tap", "vibrate", "compact", "pressure" (`confine`, with
+        ``pressure=`` in Pa) or a sequence of them (pouring first is implied), e.g.
+        ``("vibrate", "tap")``
+    engine : "numba" (default, `NumbaEngine`), "lammps" (`simulators.dem.lammps.LammpsEngine`:
+        ``mpirun -np mpi_ranks lmp``, protocol "pour") or an `Engine` instance
+    mpi_ranks : MPI ranks of engine="lammps" (default 1)
     cache : True (default cache dir), False, or a directory
     progress : True for a tqdm bar, a tqdm-like object, or a callable ``f(done, total)``
     **schedule : protocol parameters, by name (``taps=4``) or prefixed with the stage
@@ -465,7 +578,7 @@ def prepare(scene, protocol="pour", *, engine=None, cache=True, progress=None, *
         raise ValueError(f"`protocol` must be among {PROTOCOLS}, got {protocol!r}")
     if protocol[0] != "pour":
         protocol = ("pour", *protocol)
-    engine = NumbaEngine() if engine is None else engine
+    engine = _engine(engine, mpi_ranks)
     path = None
     start = None
     if cache:
