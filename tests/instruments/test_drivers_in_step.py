@@ -10,7 +10,6 @@ import pytest
 from instruments import Acquisition, InfiniiVisionScope, Multimeter
 from simulators import open_rig
 
-
 #: Settings each driver must have exercised, and its measurement cycle.
 CASES = {"scope": (8 + 4 * 7, lambda inst: inst.acquire()),
          "acquisition": (3 + 6 * 2, lambda inst: inst.acquire()),
