@@ -4,6 +4,7 @@ from .acquisition import DEFAULT_SENSORS, Acquisition, AcquisitionChannel, Senso
 from .base import Channel, Instrument, InstrumentError, InstrumentIOError, OneOf, Range, Setting
 from .generator import GeneratorChannel, SignalGenerator
 from .infiniivision import InfiniiVisionScope, ScopeChannel
+from .multimeter import Hygrometer, Multimeter, TransmitterScaling
 from .recorder import Record, Recorder
 from .station_file import DEFAULT_SCOPE_SENSORS, ScopeSensor, StationFile, load_station
 
@@ -20,13 +21,16 @@ __all__ = [
     "AcquisitionChannel",
     "Channel",
     "GeneratorChannel",
+    "Hygrometer",
     "Instrument",
     "InstrumentError",
     "InstrumentIOError",
+    "Multimeter",
     "OneOf",
     "Range",
     "Record",
     "SensorConfig",
     "Setting",
     "SignalGenerator",
+    "TransmitterScaling",
 ]

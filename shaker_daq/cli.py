@@ -1,7 +1,7 @@
 """Command line interface ``shaker-daq``.
 
-Subcommands: ``demo``, ``sweep``, ``bar-scan``, ``ringdown``, ``analyze``, ``resume``,
-``panel``. Every flag can also come from a TOML file (``--config FILE.toml``): top-level keys
+Subcommands: ``demo``, ``sweep``, ``bar-scan``, ``ringdown``, ``campaign``, ``analyze``,
+``resume``, ``panel``. Every flag can also come from a TOML file (``--config FILE.toml``): top-level keys
 apply to every subcommand, a table named after the subcommand (``[sweep]``, ``[bar-scan]``)
 overrides them, and flags given on the command line override both. Keys are the long flag
 names with ``-`` or ``_`` (``start = 100``, ``plan = "log"``, ``sample_rate_hz = 51200``).
@@ -27,6 +27,7 @@ import json  # noqa: E402
 import math  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
+import time  # noqa: E402
 import tomllib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -161,6 +162,28 @@ def build_parser():
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
 
+    p = sub.add_parser("campaign", help="the glove-box campaign (§sec:granmdehum): cup sweep, "
+                                        "bar scan, ring-down and prediction at each epoch")
+    p.add_argument("--scene", choices=("granular",), default="granular",
+                   help="virtual rig in the glove box (the continuum granular column)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--schedule", default="paper",
+                   help="'paper' (dry, 43 %%, 73 %%, 90 %%, desiccant over 125 h) or a TOML "
+                        "file: schedule = [[hour, source], ...], epochs = [hours]")
+    p.add_argument("--generator", default=None, help="VISA address (real rig)")
+    p.add_argument("--acquisition", default=None, help="VISA address (real rig)")
+    p.add_argument("--dmm-humidity", default=None, help="VISA address of the DMM on the "
+                   "transmitter's humidity output (real rig)")
+    p.add_argument("--dmm-temperature", default=None, help="... on its temperature output")
+    p.add_argument("--visa-library", default="", help="pyvisa library (real rig)")
+    p.add_argument("--out", required=True, help="the campaign's NeXus file")
+    p.add_argument("--figures", metavar="DIR", default=None,
+                   help="write glove_box.png, Mvstime.png, decay_rate.png there")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
+                   help="TOML file of flag values")
+
     p = sub.add_parser("analyze", help="resonances (f_hz, q, alpha) and M̃ summary of a file")
     p.add_argument("file", help="HDF5 run file")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -273,6 +296,8 @@ def _station(args):
 def _prompt_operator(action):
     text = {"empty": "Empty the cup and the bar's cavity", "fill": "Fill the cup and the "
             "bar's cavity with the sample"}.get(action, action)
+    if action.startswith("swap:"):
+        text = f"Swap the glove box's pan for {action[5:]} (saturated solution or desiccant)"
     try:
         input(f"{text}, then press Enter ")
     except (EOFError, OSError):  # no terminal (stdin closed, redirected or captured)
@@ -500,8 +525,63 @@ def _unreadable(command, path, exc):
     return EXIT_FILE
 
 
+def cmd_campaign(args):
+    from shaker_daq.campaign import GloveBoxCampaign, load_plan, paper_plan
+    from shaker_daq.station import Station
+
+    plan = paper_plan() if args.schedule == "paper" else load_plan(args.schedule)
+    out = Path(args.out)
+    _outputs(args, out)
+    if bool(args.generator) != bool(args.acquisition):
+        raise UsageError("give both --generator and --acquisition for real instruments "
+                         "(or neither for the virtual rig).")
+    for flag, value in (("--visa-library", args.visa_library),
+                        ("--dmm-humidity", args.dmm_humidity),
+                        ("--dmm-temperature", args.dmm_temperature)):
+        if value and not args.generator:
+            raise UsageError(f"{flag} is for real instruments: give --generator and "
+                             "--acquisition too (the virtual rig has its own DMMs).")
+    if args.generator:
+        station = Station.visa(args.generator, args.acquisition, args.visa_library,
+                               operator=_prompt_operator)
+        for role in ("dmm_humidity", "dmm_temperature"):
+            if getattr(args, role):
+                station.addresses[role] = getattr(args, role)
+    else:
+        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox())
+    t0, c0 = time.time(), time.process_time()
+    with station:
+        res = GloveBoxCampaign(station, plan, out=out, control=args.control,
+                               progress=not args.no_progress).run()
+    print(f"{res.procedure}: {res.status}{' (' + res.message + ')' if res.message else ''}; "
+          f"{len(res.points['epochs'])} epochs in {time.time() - t0:.1f} s wall, "
+          f"{time.process_time() - c0:.1f} s CPU -> {out}")
+    if args.figures and res.points["epochs"]:
+        from shaker_daq.campaign_report import plot_campaign
+
+        for path in plot_campaign(out, args.figures):
+            print(f"  wrote {path}")
+    return STATUS_EXIT.get(res.status, 1) if res.status != "complete" else EXIT_OK
+
+
 def cmd_analyze(args):
+    from shaker_daq.campaign import is_campaign_file
     from shaker_daq.report import analyze_file, plot_file, print_summary
+
+    if is_campaign_file(args.file):
+        from shaker_daq.campaign import read_campaign
+        from shaker_daq.campaign_report import format_campaign, plot_campaign
+
+        data = read_campaign(args.file)
+        if args.json:
+            print(json.dumps({k: data[k] for k in ("status", "message", "plan", "calibration",
+                                                   "summary")}, indent=1, default=str))
+        else:
+            print(format_campaign(data))
+        if args.plot and data["epochs"]:
+            for path in plot_campaign(args.file, Path(args.plot).with_suffix("")):
+                print(f"  wrote {path}")
+        return EXIT_OK if data["status"] == "complete" else STATUS_EXIT.get(data["status"], 1)
 
     try:
         summary = analyze_file(args.file)
@@ -526,9 +606,16 @@ def cmd_analyze(args):
 
 
 def cmd_resume(args):
+    from shaker_daq.campaign import is_campaign_file, resume_campaign
     from shaker_daq.modes_file import is_prediction_file
     from shaker_daq.resume import resume
     from shaker_daq.storage import read_run
+
+    if is_campaign_file(args.file):
+        res = resume_campaign(args.file, progress=not args.no_progress, control=args.control)
+        print(f"{res.procedure}: {res.status}; {len(res.points['epochs'])} epochs in "
+              f"{args.file}")
+        return EXIT_OK if res.ok else STATUS_EXIT.get(res.status, 1)
 
     if is_prediction_file(args.file):
         print(f"{args.file} holds a prediction (complete, not a run); nothing to resume.")
@@ -570,12 +657,13 @@ def cmd_panel(args):
 
 
 COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
+            "campaign": cmd_campaign,
             "ringdown": cmd_ringdown, "analyze": cmd_analyze, "resume": cmd_resume,
             "panel": cmd_panel}
 
 
 #: Commands that run procedures: SIGINT and SIGTERM abort them cleanly.
-RUN_COMMANDS = ("sweep", "bar-scan", "ringdown", "resume")
+RUN_COMMANDS = ("sweep", "bar-scan", "ringdown", "campaign", "resume")
 
 
 def main(argv=None):

@@ -16,6 +16,7 @@ from __future__ import annotations
 import pyvisa
 
 from .faults import Faults
+from .glovebox import make_scene
 from .scenes import SCENES as _REGISTRY
 from .scenes import make_lab
 from .visa_library import RigVisaLibrary
@@ -38,8 +39,10 @@ class Rig:
     resource_manager : pyvisa.ResourceManager
         Opens :attr:`addresses` with plain pyvisa or the drivers.
     addresses : dict
-        ``{"generator": ..., "scope": ..., "acquisition": ...}`` VISA resource names (the
-        acquisition is the invented DAQ, kept until the procedures move to the scope).
+        ``{"generator": ..., "scope": ..., "acquisition": ..., "dmm_humidity": ...,
+        "dmm_temperature": ...}`` VISA resource names (the acquisition is the invented DAQ,
+        kept until the procedures move to the scope; the DMMs read the glove box's
+        transmitter).
     faults : Faults
         Fault injection (``rig.faults.inject("timeout", after_commands=3)``).
     """
@@ -91,6 +94,13 @@ class Rig:
 def _make_lab(scene: str, seed: int, **params):
     if scene not in SCENES:
         raise ValueError(f"`scene` must be one of {SCENES}, got {scene!r}.")
+    glovebox = params.pop("glovebox", None)
+    if glovebox is not None:
+        environment = make_scene(glovebox)
+        lab = _make_lab(scene, seed, **params)
+        lab.environment = environment
+        environment.update(lab)
+        return lab
     return make_lab(scene, seed=seed, **params)
 
 
@@ -114,6 +124,9 @@ def open_rig(scene: str = "granular", seed: int = 0, *, lab=None, timeouts: str 
         :data:`simulators.infiniivision.DEFAULT_WIRING` (force, accel_a, accel_b, accel_bar,
         gain 1).
     **params
+        ``glovebox``: put cup and bar in the glove box (``"paper"``, a dict of
+        :func:`simulators.glovebox.make_scene` or a ``GloveBoxScene``); then the medium
+        follows the humidity (the scene's own medium is replaced).
         ``noise``, ``cup``, ``shaker``, ``bar``, ``sensors``, ``clock`` go to
         :class:`simulators.lab.Lab`; the rest to the scene's medium (see
         :func:`simulators.scenes.make_lab`: ``liquid``, ``fill_height``, ...).

@@ -33,9 +33,12 @@ from pyvisa_sim.highlevel import SimVisaLibrary
 
 from .daq import InventedDAQ
 from .faults import Faults
+from .hygrometer import HUMIDITY_OUTPUT, TEMPERATURE_OUTPUT
 from .ieee488 import FALLTHROUGH, Twin
 from .infiniivision import InfiniiVision
 from .keysight_33522b import Keysight33522B
+from .keysight_34465a import IDN as DMM_IDN
+from .keysight_34465a import Keysight34465A
 from .stock_yaml import write_stock_yaml  # noqa: F401 - the fixture of tests/shaker_daq
 
 __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "ADDRESSES"]
@@ -43,7 +46,9 @@ __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "ADDRESSES"]
 #: Resource name of each role on the virtual rig.
 ADDRESSES = {"generator": "TCPIP0::sim-generator.local::inst0::INSTR",
              "acquisition": "TCPIP0::sim-daq.local::inst0::INSTR",
-             "scope": "TCPIP0::sim-scope.local::inst0::INSTR"}
+             "scope": "TCPIP0::sim-scope.local::inst0::INSTR",
+             "dmm_humidity": "TCPIP0::sim-dmm-rh.local::inst0::INSTR",
+             "dmm_temperature": "TCPIP0::sim-dmm-t.local::inst0::INSTR"}
 #: Commands kept in an instrument's transcript (the older half is dropped beyond this).
 TRANSCRIPT_LENGTH = 20000
 #: Bytes of a reply kept in the transcript (binary blocks are cut).
@@ -73,7 +78,7 @@ class SimInstrument:
     twin : Twin
         The instrument model (command table, state).
     role : str
-        "generator", "acquisition" or "scope".
+        "generator", "acquisition", "scope", "dmm_humidity" or "dmm_temperature".
     transcript : list of (str, bytes or None)
         Each command received and its reply, oldest first.
     """
@@ -201,7 +206,13 @@ class RigVisaLibrary(SimVisaLibrary):
         scope = InfiniiVision(lab, generator, wiring=wiring,
                               on_record=lambda names: lib.faults.on_record("scope", names))
         generator.on_output_off = daq.output_switched_off
-        for role, twin in (("generator", generator), ("acquisition", daq), ("scope", scope)):
+        # the glove box's transmitter: one 34465A on each of its two outputs
+        dmm_humidity = Keysight34465A(lab, HUMIDITY_OUTPUT.volts, idn=DMM_IDN)
+        dmm_temperature = Keysight34465A(lab, TEMPERATURE_OUTPUT.volts,
+                                         idn=DMM_IDN.replace("SIM0000003", "SIM0000004"))
+        for role, twin in (("generator", generator), ("acquisition", daq), ("scope", scope),
+                           ("dmm_humidity", dmm_humidity),
+                           ("dmm_temperature", dmm_temperature)):
             sim = SimInstrument(lib, role, twin)
             lib.devices.add_device(ADDRESSES[role], sim)
             lib.instruments[ADDRESSES[role]] = sim
