@@ -1,8 +1,10 @@
 """Two-channel function generator, SCPI like a Keysight 33500B.
 
-Channel 1 drives the shaker amplifier, channel 2 the flex bar's piezo benders. A ring-down
-is the bar's free decay after channel 2's output is switched off from steady state: arm the
-acquisition with trigger ``"OUTPUT_OFF"``, then set ``generator.channel(2).output = False``.
+Channel 1 drives the shaker amplifier, channel 2 the flex bar's piezo benders. The SYNC
+output (``sync_source``: the driven channel) is cabled to the scope's EXT TRIG: it rises at
+the sine's phase 0 (in burst mode, at the burst's start). A ring-down is a burst of N cycles
+(:meth:`GeneratorChannel.configure_burst`, fired by :meth:`SignalGenerator.trigger`), long
+enough to reach steady state, with the scope's trigger delayed by N/f to the burst's end.
 """
 
 from __future__ import annotations
@@ -151,6 +153,12 @@ class SignalGenerator(Instrument):
 
     #: Channel numbers: 1 drives the shaker amplifier, 2 the bar's piezo benders.
     SHAKER, BAR = 1, 2
+
+    sync = Setting("OUTP:SYNC?", "OUTP:SYNC {value}", kind=bool,
+                   doc="Switch the SYNC output (to the scope's EXT TRIG) on or off.")
+    sync_source = Setting("OUTP:SYNC:SOUR?", "OUTP:SYNC:SOUR {value}", kind=str,
+                          values={"CH1": "CH1", "CH2": "CH2"},
+                          doc="Set the channel whose phase 0 (or burst start) SYNC marks.")
 
     def __init__(self, resource_manager, address: str, *, timeout_ms: int = 2000,
                  name: str | None = None):

@@ -27,9 +27,9 @@ class BarScan(Procedure):
 
     Notes
     -----
-    The benders are driven from generator channel 2; a(ω) is referred to the phase of its
-    monitor, the acquisition input "drive_bar" (the stored ``accel_bar`` phasor is raw, the
-    ``phase`` quantity and the analysis use a/drive_bar).
+    The benders are driven from generator channel 2, whose SYNC triggers the scope: a(ω) is
+    referred to the drive's phase (or to its monitor's, a scope input "drive_bar", if one is
+    cabled).
     """
 
     name = "BarScan"
@@ -71,10 +71,13 @@ class BarScan(Procedure):
 
 
 class RingDown(BarScan):
-    """Drive the bar at `frequency_hz` to steady state, switch the drive off, fit the decay.
+    """Drive the bar at `frequency_hz` to steady state, let it ring down, fit the decay.
 
-    The record is triggered by the generator's output switching off (trigger ``OUTPUT_OFF``)
-    and fitted by :func:`analysis.ringdown_fit`; α and f are compared with α = π f/Q of the
+    After the steady-state point, the generator plays a burst of N cycles at `frequency_hz`
+    (N/f at least the settle time: settle periods plus ring-up times Q/(πf)), fired by
+    ``*TRG``; its SYNC rises at the burst's start and the scope's trigger is delayed by N/f,
+    so the record is the free decay from the burst's end (its time axis starts there). It is
+    fitted by :func:`analysis.ringdown_fit`; α and f are compared with α = π f/Q of the
     scan (`q_scan`; Eq. `Q2`: ω_R = 2π f_R − iα). Result keys: ``resonances`` (fit),
     ``alpha_scan`` (π f/Q), ``alpha_ratio``.
 
@@ -165,18 +168,25 @@ class RingDown(BarScan):
         super()._loop(gen, acq, runfile, bar)
         # steady state reached at the plan's single point: now the free decay
         self.control.checkpoint()
-        fs = self.sample_rate_hz
+        fs, f = self.sample_rate_hz, self.frequency_hz
         n = int(min(max(256, round(self.duration_s * fs)), _acq_limits()[1][1]))
         acq.record_length = n
         self._length = n
-        acq.trigger_source = "OUTPUT_OFF"
-        acq.arm()
-        gen.channel(self.generator_channel).output = False
-        rec = acq.fetch(["accel_bar"])
-        acq.trigger_source = "IMMEDIATE"
+        cycles = int(math.ceil(self._settle_time(f) * f))
+        out = gen.channel(self.generator_channel)
+        out.configure_burst(cycles, mode="TRIGGERED", trigger="BUS")
+        end = cycles / f
+        acq.trigger_delay = end
+        try:
+            acq.arm()
+            gen.trigger()  # the burst starts, SYNC rises; the record starts at its end
+            rec = acq.fetch(["accel_bar"])
+        finally:
+            acq.trigger_delay = 0.0
+            out.burst_enabled = False
         gen.check_errors()
         acq.check_errors()
-        self.ring = (np.asarray(rec.t, float), np.asarray(rec.data["accel_bar"], float))
+        self.ring = (np.asarray(rec.t, float) - end, np.asarray(rec.data["accel_bar"], float))
 
     def _extra_result(self):
         return {"ring": self.ring} if self.ring is not None else {}
@@ -186,7 +196,7 @@ class RingDown(BarScan):
             return
         t, x = self.ring
         runfile.add_nxdata("ringdown_plot", {
-            "time": (t, "s", "time after the drive switched off"),
+            "time": (t, "s", "time after the burst's end"),
             "accel_bar": (x, "m/s^2", "bar acceleration (free decay)")},
             signal="accel_bar", axes="time", title="ring-down", default=True)
 

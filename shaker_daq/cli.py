@@ -54,13 +54,18 @@ class UsageError(Exception):
 
 
 def _rig_options(p):
-    g = p.add_argument_group("rig (virtual by default; give both VISA addresses for real "
-                             "instruments)")
+    g = p.add_argument_group("rig (virtual by default; give both VISA addresses, or a "
+                             "station file, for real instruments)")
     g.add_argument("--scene", choices=SCENES, default="granular",
                    help="virtual rig scene: what the cup and the bar's cavity hold")
     g.add_argument("--seed", type=int, default=0, help="virtual rig noise seed")
     g.add_argument("--generator", metavar="ADDR", help="VISA address of the signal generator")
-    g.add_argument("--acquisition", metavar="ADDR", help="VISA address of the acquisition")
+    g.add_argument("--scope", metavar="ADDR",
+                   help="VISA address of the InfiniiVision oscilloscope")
+    g.add_argument("--station", metavar="FILE.toml", default=None,
+                   help="station file: addresses, sensor sensitivities, conditioner gains")
+    g.add_argument("--acquisition", metavar="ADDR", dest="acquisition",
+                   help="deprecated: use --scope")
     g.add_argument("--visa-library", default="", help="pyvisa library ('' = default, '@py')")
 
 
@@ -257,15 +262,25 @@ def _check_config_value(path, key, value, action):
 def _station(args):
     from shaker_daq.station import Station
 
-    if bool(args.generator) != bool(args.acquisition):
-        raise UsageError("give both --generator and --acquisition for real instruments "
-                         "(or neither for the virtual rig).")
-    if args.visa_library and not args.generator:
+    if getattr(args, "acquisition", None):
+        print("shaker-daq: --acquisition is deprecated; use --scope (the InfiniiVision "
+              "oscilloscope's VISA address).", file=sys.stderr)
+        if args.scope and args.scope != args.acquisition:
+            raise UsageError("give --scope only (--acquisition is its deprecated alias).")
+        args.scope = args.acquisition
+    real = bool(args.generator or args.scope or args.station)
+    if real and not args.station and not (args.generator and args.scope):
+        raise UsageError("give both --generator and --scope (or --station FILE.toml) for real "
+                         "instruments, or none of them for the virtual rig.")
+    if args.visa_library and not real:
         raise UsageError("--visa-library is for real instruments: give --generator and "
-                         "--acquisition too (the virtual rig takes --scene).")
-    if args.generator:
-        return Station.visa(args.generator, args.acquisition, args.visa_library,
-                            operator=_prompt_operator)
+                         "--scope too (the virtual rig takes --scene).")
+    if real:
+        try:
+            return Station.visa(args.generator, args.scope, args.visa_library,
+                                operator=_prompt_operator, station=args.station)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
     _dem_log(args.scene)
     return Station.virtual(args.scene, args.seed)
 

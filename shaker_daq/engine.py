@@ -3,10 +3,13 @@
 A procedure is handed a :class:`~shaker_daq.station.Station` and never knows whether the
 instruments are simulated. At each point of its plan it sets the generator frequency, settles
 (a number of periods plus ``ringup_times`` ring-up times Q/(πf) of the sharpest resonance seen
-so far, through the clock), acquires ``averages`` records of all channels, checks each
-record's peaks against the safety interlock, demodulates it to phasors (e^(−iωt),
-:func:`analysis.phasors.demodulate`) referred to the phase of the drive monitor
-(:func:`refer_to_drive`, so that averaging is coherent), averages them, checks the error
+so far, through the clock), acquires ``averages`` records of all channels through the
+acquisition interface (:class:`instruments.Recorder`, here the InfiniiVision scope), each
+triggered by the generator's SYNC on the scope's EXT TRIG so that it starts at the drive's
+phase 0, checks each record's peaks against the safety interlock, demodulates it to phasors
+(e^(−iωt), :func:`analysis.phasors.demodulate`) referred to the drive's phase
+(:func:`refer_to_drive`: the drive monitor's phasor if one is cabled, else the SYNC phase
+:data:`SYNC_DRIVE`, so that averaging is coherent), averages them, checks the error
 queues and overloads (autorange or flag), and writes the point
 (:mod:`shaker_daq.storage`). Pause, resume and abort are thread-safe
 (:class:`~shaker_daq.control.RunControl`); cleanup in ``finally`` switches every generator
@@ -24,8 +27,7 @@ from tqdm import tqdm
 
 from analysis.phasors import demodulate
 from analysis.resonances import peaks as power_peaks
-from instruments import Acquisition, SignalGenerator
-from instruments.acquisition import INPUT_RANGES, RECORD_LENGTH_RANGE, SAMPLE_RATE_RANGE
+from instruments import InfiniiVisionScope, SignalGenerator
 from instruments.generator import FREQUENCY_RANGE
 from shaker_daq import plans as _plans
 from shaker_daq.control import Aborted, Interlock, RunControl
@@ -33,11 +35,16 @@ from shaker_daq.settings import Settings
 from shaker_daq.station import IdentityError, check_identity
 from shaker_daq.storage import Quantity, RunFile
 
-__all__ = ["Procedure", "Result", "CUP_CHANNELS", "BAR_CHANNELS", "refer_to_drive"]
+__all__ = ["Procedure", "Result", "CUP_CHANNELS", "BAR_CHANNELS", "SYNC_DRIVE",
+           "refer_to_drive"]
 
-#: Channels of the cup experiment and of the bar experiment.
-CUP_CHANNELS = ("force", "accel_a", "accel_b", "drive")
-BAR_CHANNELS = ("accel_bar", "drive_bar")
+#: Channels of the cup experiment and of the bar experiment (a drive monitor, "drive" or
+#: "drive_bar", is optional: wired, it is recorded and used as the phase reference).
+CUP_CHANNELS = ("force", "accel_a", "accel_b")
+BAR_CHANNELS = ("accel_bar",)
+#: Unit phasor of the drive in a record triggered by the generator's SYNC: SYNC rises at the
+#: sine's phase 0, so v = (Vpp/2) sin ωt = Re[i (Vpp/2) e^(−iωt)] from the trigger.
+SYNC_DRIVE = 1j
 #: Channels the interlock watches: accelerations (peak, m/s²) and drive monitors (Vpp).
 ACCEL_CHANNELS = ("accel_a", "accel_b", "accel_bar")
 DRIVE_MONITORS = ("drive", "drive_bar")
@@ -86,11 +93,12 @@ def phase_deg(z):
 def refer_to_drive(phasors, drive):
     """Phasors of one record referred to its drive phasor's phase: X·|D|/D.
 
-    Records of a free-running acquisition start at arbitrary drive phases; referred to the
-    drive, records at one frequency agree, so their average is coherent (noise falls as
-    1/√N) and ratios such as F/a (Eq. `def`) are unchanged. A drive that reads zero leaves
-    the phasors as they are. (A record triggered at a fixed drive phase needs no referral;
-    this is then a constant rotation.)
+    Referred to the drive, records at one frequency agree, so their average is coherent
+    (noise falls as 1/√N) and ratios such as F/a (Eq. `def`) are unchanged. A record
+    triggered by the generator's SYNC starts at the drive's phase 0, so `drive` is then
+    :data:`SYNC_DRIVE` (a constant rotation) unless a drive monitor is cabled, whose phasor
+    is used instead (a free-running record starts at any phase; the monitor's phase refers
+    it). A drive that reads zero leaves the phasors as they are.
     """
     d = complex(drive)
     return phasors if d == 0 else phasors * (abs(d) / d)
@@ -103,7 +111,8 @@ def _generator_range():
 
 def _acq_limits():
     """Sample-rate range, record-length range and input ranges, from the acquisition driver."""
-    return SAMPLE_RATE_RANGE, RECORD_LENGTH_RANGE, INPUT_RANGES
+    return (InfiniiVisionScope.SAMPLE_RATE_RANGE, InfiniiVisionScope.RECORD_LENGTH_RANGE,
+            InfiniiVisionScope.INPUT_RANGES)
 
 
 class Procedure:
@@ -138,10 +147,10 @@ class Procedure:
 
     name = "Procedure"
     generator_channel = 1
-    #: Generator channel kept on at the same frequency as a phase reference (its monitor is
-    #: the acquisition's "drive" input), or None.
+    #: Generator channel kept on at the same frequency, or None.
     reference_channel = None
-    #: Monitor of the driven generator channel: every record is referred to its phase.
+    #: Monitor of the driven generator channel, if the station cables one to the scope:
+    #: every record is then referred to its phase (else to the SYNC phase).
     drive_channel = "drive"
     channels = CUP_CHANNELS
     default_contents = None
@@ -316,12 +325,14 @@ class Procedure:
                 self.station.act(self.contents)
             rm, addr = self.station.resource_manager, self.station.addresses
             gen = SignalGenerator(rm, addr["generator"], timeout_ms=st.timeout_ms)
-            acq = Acquisition(rm, addr["acquisition"], timeout_ms=st.timeout_ms)
+            if addr["generator"] == addr["scope"]:
+                raise IdentityError(f"the generator and the scope have the same address "
+                                    f"{addr['generator']}; give each its own.")
+            acq = InfiniiVisionScope(rm, addr["scope"], timeout_ms=st.timeout_ms,
+                                     sensors=getattr(self.station, "sensors", None))
             self._gen, self._acq = gen, acq
-            idns = [check_identity(gen, "generator"), check_identity(acq, "acquisition")]
-            if addr["generator"] == addr["acquisition"]:
-                raise IdentityError(f"the generator and the acquisition have the same address "
-                                    f"{addr['generator']} ({idns[0]}); give each its own.")
+            check_identity(gen, "generator")
+            check_identity(acq, "scope")
             self._configure(gen, acq)
             runfile = self._open_file(gen, acq)
             if self.progress:
@@ -397,13 +408,19 @@ class Procedure:
             out.function = "SIN"
             out.offset = 0.0
             out.amplitude = st.amplitude_vpp
-        acq.trigger_source = "IMMEDIATE"
+        # the driven channel's SYNC (cabled to the scope's EXT TRIG) starts every record
+        gen.sync_source = f"CH{self.generator_channel}"
+        gen.sync = True
+        acq.trigger_source = "SYNC"
+        acq.trigger_delay = 0.0
         acq.sample_rate = self.sample_rate_hz
         self._all_channels = list(acq.channels)
         self._units = {name: ch.units for name, ch in acq.channels.items()}
-        if st.averages > 1 and self.drive_channel not in self._all_channels:
-            raise ValueError(f"averaging needs the drive monitor {self.drive_channel!r} as a "
-                             f"phase reference; the acquisition has {self._all_channels}.")
+        missing = [c for c in self.channels if c not in self._all_channels]
+        if missing:
+            raise ValueError(f"the scope has no input for {', '.join(missing)} (its channels: "
+                             f"{', '.join(self._all_channels)}); wire them in the station "
+                             "file.")
         for c, r in (self._restore_ranges or {}).items():
             acq.channels[c].range = r
         self._length = None
@@ -425,7 +442,7 @@ class Procedure:
                 runfile.change_settings(self._limit_changes)
             return runfile
         instruments = {}
-        for name, inst in (("generator", gen), ("acquisition", acq)):
+        for name, inst in (("generator", gen), ("scope", acq)):
             snap = inst.snapshot()
             instruments[name] = {"idn": snap.get("idn", ""), "snapshot": snap}
         lab = self.station.describe() if hasattr(self.station, "describe") else None
@@ -535,10 +552,11 @@ class Procedure:
         """One averaged set of phasors at `f_hz`, with autorange; returns (phasors, over, rec).
 
         Each record is checked by the interlock (:meth:`_check_record`) and referred to the
-        drive (:func:`refer_to_drive`) before it is added, so that the average is coherent.
+        drive (:func:`refer_to_drive`: its monitor's phase if cabled, else the SYNC phase)
+        before it is added, so that the average is coherent.
         """
         chans = self.acquired_channels
-        _, _, ranges = _acq_limits()
+        ranges = acq.INPUT_RANGES  # the Recorder interface's ranges, volts peak
         ref = chans.index(self.drive_channel) if self.drive_channel in chans else None
         n_avg = self.settings.averages
         for attempt in range(MAX_AUTORANGE + 1):
@@ -550,7 +568,7 @@ class Procedure:
                 self._check_record(rec, f_hz, gen, k)
                 x = demodulate(rec.t, np.vstack([rec.data[c] for c in chans]).astype(float),
                                f_hz)
-                sums += x if ref is None else refer_to_drive(x, x[ref])
+                sums += refer_to_drive(x, SYNC_DRIVE if ref is None else x[ref])
                 for c in chans:
                     over[c] = over[c] or bool(rec.overload.get(c, False))
             phasors = sums / n_avg

@@ -82,7 +82,7 @@ class RunWorker(QtCore.QObject):
         cfg = self.config
         try:
             if cfg.get("generator"):
-                station = Station.visa(cfg["generator"], cfg["acquisition"])
+                station = Station.visa(cfg["generator"], cfg["scope"])
             else:
                 station = Station.virtual(cfg["scene"], cfg.get("seed", 0))
         except Exception as exc:  # noqa: BLE001 - reported in the status line
@@ -153,9 +153,9 @@ class Panel(QtWidgets.QMainWindow):
         form.addRow("seed", self.seed_spin)
         self.gen_edit = QtWidgets.QLineEdit()
         self.gen_edit.setPlaceholderText("TCPIP0::...::INSTR")
-        self.acq_edit = QtWidgets.QLineEdit()
+        self.scope_edit = QtWidgets.QLineEdit()
         form.addRow("generator", self.gen_edit)
-        form.addRow("acquisition", self.acq_edit)
+        form.addRow("scope", self.scope_edit)
         self.proc_combo = QtWidgets.QComboBox()
         self.proc_combo.addItems(PROCEDURES)
         self.proc_combo.currentIndexChanged.connect(self._procedure_changed)
@@ -251,7 +251,7 @@ class Panel(QtWidgets.QMainWindow):
     def _rig_changed(self, *_):
         visa = self.rig_combo.currentText().startswith("VISA")
         self.gen_edit.setEnabled(visa)
-        self.acq_edit.setEnabled(visa)
+        self.scope_edit.setEnabled(visa)
         self.seed_spin.setEnabled(not visa)
 
     def _procedure_changed(self, *_):
@@ -293,7 +293,7 @@ class Panel(QtWidgets.QMainWindow):
                "out": self.out_edit.text() or None}
         if text.startswith("VISA"):
             cfg["generator"] = self.gen_edit.text().strip()
-            cfg["acquisition"] = self.acq_edit.text().strip()
+            cfg["scope"] = self.scope_edit.text().strip()
         else:
             cfg["scene"] = text.split(": ", 1)[1]
         contents = self.contents_combo.currentText()
@@ -308,7 +308,7 @@ class Panel(QtWidgets.QMainWindow):
         cfg = self.config()
         try:
             make_plan(cfg["plan"], cfg["start"], cfg["stop"], cfg["points"])
-            if cfg.get("generator") == "" or cfg.get("acquisition") == "":
+            if cfg.get("generator") == "" or cfg.get("scope") == "":
                 raise ValueError("give both VISA addresses")
         except ValueError as exc:
             self.status_label.setText(f"refused: {exc}")

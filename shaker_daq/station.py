@@ -2,8 +2,9 @@
 
 A procedure never knows whether its instruments are real or simulated: :meth:`Station.virtual`
 opens the virtual rig (``simulators.open_rig``), :meth:`Station.visa` real instruments at VISA
-addresses, and :func:`check_identity` checks, before anything moves, that each address answers
-its role's commands.
+addresses (a 33500B-family generator and an InfiniiVision scope, the sensors' wiring from a
+TOML station file, :func:`instruments.load_station`), and :func:`check_identity` checks,
+before anything moves, that each address answers its role's commands.
 """
 
 import json
@@ -14,7 +15,7 @@ import pyvisa
 import simulators
 from analysis import paper
 from analysis.models import GRANULAR_DEFAULTS
-from instruments import InstrumentError
+from instruments import InstrumentError, load_station
 from shaker_daq.clock import WallClock
 from simulators.media import EmptyMedium
 
@@ -27,7 +28,7 @@ class IdentityError(RuntimeError):
 
 #: A query of each role's own command set, sent after ``*IDN?`` to check the wiring.
 _PROBES = {"generator": ("SOUR1:FREQ?", "frequency of channel 1"),
-           "acquisition": ("ACQ:SRAT?", "sample rate")}
+           "scope": (":TIM:RANG?", "timebase range")}
 
 
 def check_identity(inst, role):
@@ -58,7 +59,7 @@ def check_identity(inst, role):
         text = "; ".join(f"{c},{m}" if c else m for c, m in errors)
         raise IdentityError(
             f"{where} ({idn}) does not answer the {role}'s {command} ({what}): {text}. "
-            "Wrong address, or are --generator and --acquisition swapped?")
+            "Wrong address, or are --generator and --scope swapped?")
     return idn
 
 
@@ -71,7 +72,7 @@ class Station:
     resource_manager : pyvisa.ResourceManager
         Opens the addresses (real VISA library or the virtual rig's).
     addresses : dict
-        At least ``"generator"`` and ``"acquisition"``.
+        At least ``"generator"`` and ``"scope"``.
     clock : object
         ``.time()`` and ``.sleep(s)``: :class:`shaker_daq.clock.WallClock` or the virtual one.
     operator : callable, optional
@@ -80,6 +81,9 @@ class Station:
     info : dict
         How to reopen this station (stored in the file, used by :func:`resume`):
         ``{"kind": "virtual", "scene", "seed", "params"}`` or ``{"kind": "visa", ...}``.
+    sensors : dict, optional
+        Scope input wiring (name -> :class:`instruments.ScopeSensor`) from the station file;
+        None: :data:`instruments.DEFAULT_SCOPE_SENSORS`.
     """
 
     resource_manager: object
@@ -89,6 +93,7 @@ class Station:
     info: dict = field(default_factory=dict)
     rig: object = None
     sample: dict = field(default_factory=dict)
+    sensors: dict | None = None
 
     @classmethod
     def virtual(cls, scene="granular", seed=0, **params):
@@ -112,30 +117,41 @@ class Station:
                    sample)
 
     @classmethod
-    def visa(cls, generator, acquisition, visa_library="", operator=None):
-        """Real instruments at VISA `generator` and `acquisition` addresses, the wall clock.
+    def visa(cls, generator=None, scope=None, visa_library="", operator=None, station=None):
+        """Real instruments at VISA `generator` and `scope` addresses, the wall clock.
 
         Parameters
         ----------
-        generator, acquisition : str
-            VISA resource names (e.g. ``"TCPIP0::192.168.1.20::inst0::INSTR"``).
+        generator, scope : str, optional
+            VISA resource names (e.g. ``"TCPIP0::192.168.1.20::inst0::INSTR"``); default the
+            station file's.
         visa_library : str
             pyvisa library: ``""`` (the system's VISA), ``"@py"`` (pyvisa-py) or
             ``"rig.yaml@sim"`` (plain pyvisa-sim serving a YAML, for dry runs).
         operator : callable, optional
             ``operator(action)`` asked to ``"empty"`` or ``"fill"`` the cup.
+        station : str or Path, optional
+            TOML station file (:func:`instruments.load_station`): addresses and the sensors'
+            sensitivities and conditioner gains (default: the virtual rig's wiring).
 
         Raises
         ------
         ValueError
-            An address is empty or the same for both, or the VISA library cannot be loaded
-            (the message says which and why). Nothing is opened until a procedure runs.
+            An address is empty or the same for both, the station file is bad, or the VISA
+            library cannot be loaded (the message says which and why). Nothing is opened
+            until a procedure runs.
         """
-        for name, value in (("generator", generator), ("acquisition", acquisition)):
+        sensors = None
+        if station is not None:
+            loaded = load_station(station)
+            generator = generator or loaded.generator
+            scope = scope or loaded.scope
+            sensors = loaded.sensors
+        for name, value in (("generator", generator), ("scope", scope)):
             if not isinstance(value, str) or not value.strip():
                 raise ValueError(f"`{name}` must be a VISA resource name, got {value!r}.")
-        if generator == acquisition:
-            raise ValueError(f"`generator` and `acquisition` are the same address "
+        if generator == scope:
+            raise ValueError(f"`generator` and `scope` are the same address "
                              f"{generator!r}; give each instrument its own.")
         if not isinstance(visa_library, str):
             raise ValueError(f"`visa_library` must be a string, got {visa_library!r}.")
@@ -150,10 +166,11 @@ class Station:
                 f"cannot load the VISA library {visa_library or '(system default)'!r}: "
                 f"{type(exc).__name__}: {first[:300]}. Use '' for the system VISA, '@py' for "
                 "pyvisa-py or 'FILE.yaml@sim' for pyvisa-sim.") from None
-        info = {"kind": "visa", "generator": generator, "acquisition": acquisition,
-                "visa_library": visa_library}
-        return cls(rm, {"generator": generator, "acquisition": acquisition}, WallClock(),
-                   operator, info)
+        info = {"kind": "visa", "generator": generator, "scope": scope,
+                "visa_library": visa_library,
+                "station": None if station is None else str(station)}
+        return cls(rm, {"generator": generator, "scope": scope}, WallClock(), operator, info,
+                   sensors=sensors)
 
     @classmethod
     def from_info(cls, info):
@@ -163,7 +180,8 @@ class Station:
             return cls.virtual(info.get("scene", "granular"), info.get("seed", 0),
                                **info.get("params", {}))
         if kind == "visa":
-            return cls.visa(info["generator"], info["acquisition"], info.get("visa_library", ""))
+            return cls.visa(info["generator"], info["scope"], info.get("visa_library", ""),
+                            station=info.get("station"))
         raise ValueError(f"cannot reopen a station of kind {kind!r}; give one explicitly.")
 
     def describe(self):
