@@ -50,6 +50,12 @@ ACCEL_CHANNELS = ("accel_a", "accel_b", "accel_bar")
 DRIVE_MONITORS = ("drive", "drive_bar")
 #: Largest number of re-acquisitions for autorange at one point.
 MAX_AUTORANGE = 4
+#: Autorange: an overloaded channel is measured again at the largest range; a channel's
+#: range is then lowered to the smallest one above HEADROOM × the record's peak (volts at the
+#: input), and the point re-acquired when that gains at least REFIT_GAIN in resolution (a
+#: scope's front-end noise and code steps scale with its range).
+HEADROOM = 2.0
+REFIT_GAIN = 4.0
 
 
 @dataclass
@@ -573,19 +579,37 @@ class Procedure:
                     over[c] = over[c] or bool(rec.overload.get(c, False))
             phasors = sums / n_avg
             bad = [c for c in chans if over[c]]
-            if not bad or not self.settings.autorange or attempt == MAX_AUTORANGE:
+            if not self.settings.autorange or attempt == MAX_AUTORANGE:
                 return phasors, over, rec
+            if not bad:
+                if self._range_down(acq, rec, ranges) < REFIT_GAIN:
+                    return phasors, over, rec
+                continue  # much too coarse: measure this point again at the finer ranges
+            # a clipped record hides its peak: measure again at the largest range, whose
+            # record the range-down above then fits
             raised = False
             for c in bad:
                 ch = acq.channels[c]
-                current = ch.range
-                bigger = [r for r in ranges if r > current * (1 + 1e-9)]
-                if bigger:
-                    ch.range = bigger[0]
+                if ch.range < ranges[-1] * (1 - 1e-9):
+                    ch.range = ranges[-1]
                     raised = True
             if not raised:
                 return phasors, over, rec
         return phasors, over, rec  # pragma: no cover
+
+    def _range_down(self, acq, rec, ranges):
+        """Lower each channel's range to the smallest above HEADROOM × the record's peak;
+        return the largest factor by which a range fell (1: none)."""
+        gain = 1.0
+        for c, x in rec.data.items():
+            ch = acq.channels[c]
+            peak_v = float(np.max(np.abs(x))) * ch.sensitivity
+            fits = [r for r in ranges if r >= HEADROOM * peak_v]
+            current = ch.range
+            if fits and fits[0] < current * (1 - 1e-9):
+                ch.range = fits[0]
+                gain = max(gain, current / fits[0])
+        return gain
 
     def _measure(self, gen, acq, f_hz):
         st = self.settings
@@ -601,7 +625,7 @@ class Procedure:
         for k, c in enumerate(chans):
             values[c] = complex(phasors[k])
         values["overload"] = np.array([over[c] for c in chans])
-        values["input_range"] = np.array([float(acq.channels[c]._known("range")) for c in chans])
+        values["input_range"] = np.array([float(acq.channels[c].range) for c in chans])
         response = self.derive(values)
         values["_response"] = response
         if st.raw and rec is not None:

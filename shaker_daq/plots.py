@@ -14,14 +14,18 @@ from matplotlib.ticker import LogFormatter  # noqa: E402
 from scipy.signal import hilbert  # noqa: E402
 
 from analysis.resonances import power  # noqa: E402
+from shaker_daq.engine import DRIVE_MONITORS  # noqa: E402
 
 __all__ = ["plot_cup", "plot_bar", "plot_modes", "plot_ringdown"]
 
 
 def _sorted(points, *keys):
+    """Frequencies and the `keys` columns sorted by frequency; a drive monitor that was not
+    cabled reads 1 (the stored phasors are already referred to the drive's phase)."""
     f = np.asarray(points["frequency"], float)
     o = np.argsort(f)
-    return [f[o]] + [np.asarray(points[k])[o] for k in keys]
+    return [f[o]] + [np.asarray(points[k])[o] if k in points or k not in DRIVE_MONITORS
+                     else np.ones(f.size) for k in keys]
 
 
 def _phase(z, ref):
@@ -210,7 +214,7 @@ def plot_ringdown(t, x, path, *, fit=None, title=None):
         if fit.get("alpha_scan"):
             top.semilogy(t, amp * np.exp(-fit["alpha_scan"] * t), ":", color="tab:blue", lw=1.2,
                          label=f"from the scan's Q: α = πf/Q = {fit['alpha_scan']:.3g} 1/s")
-    top.set_xlabel("time after the drive switched off (s)")
+    top.set_xlabel("time after the burst's end (s)")
     top.set_ylabel("envelope of the bar acceleration (m/s²)")
     top.grid(alpha=0.3, which="both")
     top.legend(fontsize=8, loc="best")
@@ -225,7 +229,7 @@ def plot_ringdown(t, x, path, *, fit=None, title=None):
         zoom.plot(t[:n] * 1e3, -e, "--", color="tab:red", lw=1)
     peak = np.max(np.abs(x[:n]))
     zoom.set_ylim(-1.6 * peak, 1.6 * peak)
-    zoom.set_xlabel("time after the drive switched off (ms)")
+    zoom.set_xlabel("time after the burst's end (ms)")
     zoom.set_ylabel("bar acceleration (m/s²)")
     zoom.set_title(f"zoom on the first {n} samples: the carrier at {f_c:.1f} Hz", fontsize=9)
     zoom.grid(alpha=0.3)
