@@ -21,7 +21,8 @@ def test_no_command_prints_help(capsys):
     (["bar-scan", "--plan", "lin", "--start", "100", "--stop", "4e7"],
      "outside the generator's range"),
     (["sweep", "--amplitude", "9", "--max-drive", "5", "--cup-mass", "0.1"], "max_drive_vpp"),
-    (["sweep", "--generator", "TCPIP0::x::INSTR"], "give both --generator and --acquisition"),
+    (["sweep", "--generator", "TCPIP0::x::INSTR"], "give both --generator and --scope"),
+    (["sweep", "--station", "no-such.toml"], "does not exist"),
 ])
 def test_bad_input_exit_2_before_anything_is_written(argv, msg, tmp_path, capsys):
     out = tmp_path / "never.h5"

@@ -17,10 +17,23 @@ from shaker_daq import RingDown, Station
 def test_ringdown_empty_bar_matches_pi_f_over_q():
     with Station.virtual("granular", seed=4) as st:
         res = RingDown(st, 3014.0, q_scan=1004.0, contents="empty").run()
+        sent = [cmd for cmd, _ in st.rig.transcript("generator")]
+        scope = [cmd for cmd, _ in st.rig.transcript("scope")]
     assert res.ok, res.message
+    # a burst of N cycles fired by *TRG, the scope's trigger delayed by N/f to its end (N/f
+    # at least 10 periods + 5 ring-up times Q/(πf), the settle)
+    cycles = int(next(c.split()[-1] for c in sent if c.startswith("SOUR2:BURS:NCYC ")))
+    assert cycles >= 10 + 5 * 1004.0 / math.pi
+    assert "SOUR2:BURS:STAT 1" in sent and "*TRG" in sent and "OUTP:SYNC:SOUR CH2" in sent
+    t = res.extra["ring"][0]
+    span = t.size * (t[1] - t[0])
+    positions = [float(c.split()[-1]) for c in scope if c.startswith(":TIM:POS ")]
+    # :TIMebase:POSition = delay + a tenth of the span (reference LEFT)
+    assert max(positions) == pytest.approx(cycles / 3014.0 + 0.1 * span, rel=1e-9)
+    assert t[0] == pytest.approx(0.0, abs=1e-9)  # the record starts at the burst's end
     alpha0 = math.pi * 3014.0 / 1004.0
-    assert res.results["alpha"] == pytest.approx(alpha0, rel=1e-4)  # (6.5e-6)
-    assert res.results["f_hz"] == pytest.approx(3014.0, rel=1e-8)  # (7e-10)
+    assert res.results["alpha"] == pytest.approx(alpha0, rel=1e-4)  # (2.6e-5)
+    assert res.results["f_hz"] == pytest.approx(3014.0, rel=1e-7)  # (1.0e-8: 12-bit codes)
     t, x = res.extra["ring"]
     # the record decays: late amplitude ≈ early amplitude · e^(−α Δt)
     n = len(t) // 10
