@@ -36,7 +36,6 @@ from .faults import Faults
 from .ieee488 import FALLTHROUGH, Twin
 from .infiniivision import InfiniiVision
 from .keysight_33522b import Keysight33522B
-from .stock_yaml import write_stock_yaml  # noqa: F401 - the fixture of tests/shaker_daq
 
 __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "ADDRESSES"]
 

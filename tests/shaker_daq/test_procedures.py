@@ -14,6 +14,7 @@ from shaker_daq import (
     Settings,
     Station,
 )
+from instruments.infiniivision import INPUT_RANGES
 from shaker_daq.plans import AdaptivePlan, LinearPlan, ListPlan, LogPlan
 from shaker_daq.storage import read_run
 
@@ -91,7 +92,7 @@ def test_fault_mid_run_ends_failed_and_keeps_points(station, tmp_path, kind):
     def on_point(proc, i, values):
         done.append(values["frequency"])
         if i == 9:
-            station.rig.faults.inject(kind, instrument="acquisition", after_commands=3,
+            station.rig.faults.inject(kind, instrument="scope", after_commands=3,
                                       count=None if kind == "timeout" else 1)
 
     out = tmp_path / f"{kind}.h5"
@@ -123,17 +124,26 @@ def test_queued_instrument_error_fails_run(station, tmp_path):
 
 
 def test_overload_autorange(station, tmp_path):
-    # one overloaded record on the force input (fault injection): autorange raises that input
-    # to the next range of the driver's list and re-acquires
-    station.rig.faults.inject("overload", instrument="acquisition", channel="force", count=1)
+    # one overloaded record on the force input (fault injection): autorange measures again at
+    # the largest range, then fits the range to twice the record's peak (volts at the input)
+    station.rig.faults.inject("overload", instrument="scope", channel="force", count=1)
     proc = CupSweep(station, ListPlan([200.0, 400.0]), out=tmp_path / "o.h5")
-    proc._restore_ranges = {"force": 0.1}
+    proc._restore_ranges = {"force": 0.04}
     r = proc.run()
     assert r.ok, r.message
-    assert list(r.points["input_range"][:, 0]) == [0.3, 0.3]
+    # expected: the lab's force at 1 Vpp (8.19 N peak at 200 Hz) × 11.24 mV/N = 92 mV, so the
+    # smallest range above 2 × 92 mV
+    lab = station.rig.lab
+    for k, f in enumerate((200.0, 400.0)):
+        peak_v = abs(0.5 * lab.cup_response(2 * np.pi * f)[0]) * 11.24e-3
+        want = min(x for x in INPUT_RANGES if x >= 2 * peak_v)
+        assert r.points["input_range"][k, 0] == want
     assert not r.points["overload"][:, 0].any()
+    sent = [cmd for cmd, _ in station.rig.transcript("scope")]
+    assert any(c.startswith(":CHAN1:SCAL ") and float(c.split()[-1]) == INPUT_RANGES[-1] / 4
+               for c in sent)  # the largest range in between
     # without autorange the point is kept and flagged
-    station.rig.faults.inject("overload", instrument="acquisition", channel="force", count=1)
+    station.rig.faults.inject("overload", instrument="scope", channel="force", count=1)
     flagged = CupSweep(station, ListPlan([200.0]), out=tmp_path / "o2.h5",
                        settings=Settings(autorange=False))
     r2 = flagged.run()

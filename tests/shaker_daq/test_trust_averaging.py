@@ -9,9 +9,10 @@ import pytest
 
 import shaker_daq as sd
 from analysis.bar_scan import analyse_bar
-from instruments import Acquisition
+import simulators.infiniivision as scope_twin
+from instruments import InfiniiVisionScope
 from shaker_daq.plans import LinearPlan, ListPlan
-from simulators.sensors import ADC_BITS, DEFAULT_SENSORS
+from simulators.sensors import DEFAULT_SENSORS
 
 AVERAGES = (1, 2, 3, 4, 8, 16)
 SEEDS = (0, 1, 2)
@@ -19,17 +20,24 @@ CUP_PLAN = LinearPlan(400.0, 2000.0, 8)
 BAR_PLAN = LinearPlan(3009.0, 3019.0, 11)  # the empty bar: 3014 Hz, Q 1004 (3 Hz wide)
 
 
-def sigma(name, input_range):
-    """Per-sample noise of a channel in engineering units: sensor and digitiser noise
-    (simulators.sensors) and the quantisation step's LSB/√12."""
+def sigma(name, input_range, n_samples, sample_rate):
+    """Per-sample noise of a channel in engineering units: the sensor's own noise
+    (simulators.sensors), the scope's front end (0.1 % of the screen, reduced by the
+    high-resolution boxcar) and the quantisation step's LSB/√12 (simulators.infiniivision)."""
     s = DEFAULT_SENSORS[name]
-    lsb = 2.0 * input_range / 2**ADC_BITS
-    return math.hypot(s.noise_volts(input_range), lsb / math.sqrt(12)) / s.sensitivity
+    full = 2.0 * input_range                                 # the screen, 8 divisions
+    span = n_samples / sample_rate
+    rate = min(scope_twin.MAX_RATE, scope_twin.MEMORY / span) / 2  # > 2 channels on
+    decimation = max(round(rate * span) / n_samples, 1.0)
+    bits = int(min(8 + 0.5 * math.log2(decimation), 12))
+    front = scope_twin.FRONT_END_NOISE * full / math.sqrt(decimation)
+    lsb = full / 2**bits
+    return math.hypot(s.noise_rms * s.sensitivity, front, lsb / math.sqrt(12)) / s.sensitivity
 
 
-def component_var(name, input_range, n_samples, averages):
+def component_var(name, input_range, n_samples, averages, sample_rate):
     """Variance of one real component of a demodulated phasor: 2σ²/N per record, /averages."""
-    return 2 * sigma(name, input_range) ** 2 / (n_samples * averages)
+    return 2 * sigma(name, input_range, n_samples, sample_rate) ** 2 / (n_samples * averages)
 
 
 def record_samples(proc, f_hz):
@@ -55,9 +63,10 @@ def cup_noise(proc, res, averages):
     for i, f in enumerate(p["frequency"]):
         n = record_samples(proc, f)
         r = dict(zip(chans, p["input_range"][i], strict=True))
-        vf = component_var("force", r["force"], n, averages)
-        va = (component_var("accel_a", r["accel_a"], n, averages)
-              + component_var("accel_b", r["accel_b"], n, averages)) / 4  # a = (a_A + a_B)/2
+        fs = proc.sample_rate_hz
+        vf = component_var("force", r["force"], n, averages, fs)
+        va = (component_var("accel_a", r["accel_a"], n, averages, fs)
+              + component_var("accel_b", r["accel_b"], n, averages, fs)) / 4  # a = (aA+aB)/2
         force, accel = abs(p["force"][i]), abs(p["accel"][i])
         sd_f.append(math.sqrt(vf))
         sd_a.append(math.sqrt(va))
@@ -85,7 +94,7 @@ def test_cup_averages_agree_within_the_noise():
 def test_bar_averages_agree_within_the_noise():
     proc0, clean = run(sd.BarScan, "empty", BAR_PLAN, 1, 0, noise=False, contents="empty")
     (mode0,) = clean.results["resonances"]
-    # noise of f_R and Q by Monte Carlo: the noise-free a/drive plus the rig's noise per point
+    # noise of f_R and Q by Monte Carlo: the noise-free a plus the rig's noise per point
     p = clean.points
     chans = proc0.acquired_channels
     rng = np.random.default_rng(12345)
@@ -95,11 +104,10 @@ def test_bar_averages_agree_within_the_noise():
         for i, f in enumerate(p["frequency"]):
             n = record_samples(proc0, f)
             r = dict(zip(chans, p["input_range"][i], strict=True))
-            sa = math.sqrt(component_var("accel_bar", r["accel_bar"], n, 1))
-            sphi = math.sqrt(component_var("drive_bar", r["drive_bar"], n, 1)) \
-                / abs(p["drive_bar"][i])
-            da = sa * complex(*rng.standard_normal(2))
-            noisy.append((p["accel_ref"][i] + da) * np.exp(-1j * sphi * rng.standard_normal()))
+            sa = math.sqrt(component_var("accel_bar", r["accel_bar"], n, 1,
+                                         proc0.sample_rate_hz))
+            da = sa * complex(*rng.standard_normal(2))  # the SYNC phase is exact: no drive noise
+            noisy.append(p["accel_ref"][i] + da)
         (m,) = analyse_bar(p["frequency"], np.array(noisy))["resonances"]
         fits.append((m["f_hz"], m["q"]))
     sd_f1, sd_q1 = np.std(fits, axis=0)
@@ -128,13 +136,13 @@ def test_interlock_trips_at_the_first_record_above_the_limit(averages, monkeypat
     assert np.all(np.diff(peaks) > 0.3)
     limit = 0.5 * (peaks[2] + peaks[3])  # between the third and fourth point
     records = []
-    original = Acquisition.acquire
+    original = InfiniiVisionScope.acquire
 
     def counting(self, channels=None):
         records.append(channels)
         return original(self, channels)
 
-    monkeypatch.setattr(Acquisition, "acquire", counting)
+    monkeypatch.setattr(InfiniiVisionScope, "acquire", counting)
     with sd.Station.virtual("granular", seed=3) as st:
         res = sd.CupSweep(st, plan, cup_mass=0.15,
                           settings=sd.Settings(averages=averages, max_accel=limit)).run()
