@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from instruments.infiniivision import INPUT_RANGES
 from shaker_daq import (
     BarScan,
     CupSweep,
@@ -14,7 +15,6 @@ from shaker_daq import (
     Settings,
     Station,
 )
-from instruments.infiniivision import INPUT_RANGES
 from shaker_daq.plans import AdaptivePlan, LinearPlan, ListPlan, LogPlan
 from shaker_daq.storage import read_run
 

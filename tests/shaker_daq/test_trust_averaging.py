@@ -2,29 +2,37 @@
 rig within the noise the rig's sensors and digitiser predict (falling as 1/√N); the interlock
 trips at the first record above its limit whatever the averaging."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 import shaker_daq as sd
-from analysis.bar_scan import analyse_bar
 import simulators.infiniivision as scope_twin
+from analysis.bar_scan import analyse_bar
 from instruments import InfiniiVisionScope
 from shaker_daq.plans import LinearPlan, ListPlan
 from simulators.sensors import DEFAULT_SENSORS
 
 AVERAGES = (1, 2, 3, 4, 8, 16)
+#: The cup's sensors 1000× noisier than the defaults: their noise (≥ 4 code steps at the
+#: fitted ranges) dithers the scope's 12-bit converter, so a record's error is random and
+#: its average falls as 1/√N. With the default sensors the code steps, not the noise, set the
+#: floor (σ ≈ 0.07 step for the force): a fixed error in every phase-locked record, which no
+#: averaging removes.
+DITHERED = {n: dataclasses.replace(s, noise_rms=1000 * s.noise_rms)
+            for n, s in DEFAULT_SENSORS.items()}
 SEEDS = (0, 1, 2)
 CUP_PLAN = LinearPlan(400.0, 2000.0, 8)
 BAR_PLAN = LinearPlan(3009.0, 3019.0, 11)  # the empty bar: 3014 Hz, Q 1004 (3 Hz wide)
 
 
-def sigma(name, input_range, n_samples, sample_rate):
+def sigma(name, input_range, n_samples, sample_rate, sensors=DEFAULT_SENSORS):
     """Per-sample noise of a channel in engineering units: the sensor's own noise
     (simulators.sensors), the scope's front end (0.1 % of the screen, reduced by the
     high-resolution boxcar) and the quantisation step's LSB/√12 (simulators.infiniivision)."""
-    s = DEFAULT_SENSORS[name]
+    s = sensors[name]
     full = 2.0 * input_range                                 # the screen, 8 divisions
     span = n_samples / sample_rate
     rate = min(scope_twin.MAX_RATE, scope_twin.MEMORY / span) / 2  # > 2 channels on
@@ -35,9 +43,11 @@ def sigma(name, input_range, n_samples, sample_rate):
     return math.hypot(s.noise_rms * s.sensitivity, front, lsb / math.sqrt(12)) / s.sensitivity
 
 
-def component_var(name, input_range, n_samples, averages, sample_rate):
+def component_var(name, input_range, n_samples, averages, sample_rate,
+                  sensors=DEFAULT_SENSORS):
     """Variance of one real component of a demodulated phasor: 2σ²/N per record, /averages."""
-    return 2 * sigma(name, input_range, n_samples, sample_rate) ** 2 / (n_samples * averages)
+    return 2 * sigma(name, input_range, n_samples, sample_rate, sensors) ** 2 \
+        / (n_samples * averages)
 
 
 def record_samples(proc, f_hz):
@@ -45,9 +55,10 @@ def record_samples(proc, f_hz):
     return max(st.record_length, math.ceil(st.min_periods * proc.sample_rate_hz / f_hz))
 
 
-def run(cls, scene, plan, averages, seed, noise=True, **kw):
+def run(cls, scene, plan, averages, seed, noise=True, sensors=None, **kw):
     settings = sd.Settings(averages=averages, record_length=512)
-    with sd.Station.virtual(scene, seed=seed, noise=noise) as st:
+    extra = {} if sensors is None else {"sensors": sensors}
+    with sd.Station.virtual(scene, seed=seed, noise=noise, **extra) as st:
         proc = cls(st, plan, settings=settings, **kw)
         res = proc.run()
     assert res.ok, res.message
@@ -64,9 +75,9 @@ def cup_noise(proc, res, averages):
         n = record_samples(proc, f)
         r = dict(zip(chans, p["input_range"][i], strict=True))
         fs = proc.sample_rate_hz
-        vf = component_var("force", r["force"], n, averages, fs)
-        va = (component_var("accel_a", r["accel_a"], n, averages, fs)
-              + component_var("accel_b", r["accel_b"], n, averages, fs)) / 4  # a = (aA+aB)/2
+        vf = component_var("force", r["force"], n, averages, fs, DITHERED)
+        va = (component_var("accel_a", r["accel_a"], n, averages, fs, DITHERED)
+              + component_var("accel_b", r["accel_b"], n, averages, fs, DITHERED)) / 4
         force, accel = abs(p["force"][i]), abs(p["accel"][i])
         sd_f.append(math.sqrt(vf))
         sd_a.append(math.sqrt(va))
@@ -75,11 +86,13 @@ def cup_noise(proc, res, averages):
 
 
 def test_cup_averages_agree_within_the_noise():
-    _, clean = run(sd.EmptyCupCalibration, "granular", CUP_PLAN, 1, 0, noise=False)
+    _, clean = run(sd.EmptyCupCalibration, "granular", CUP_PLAN, 1, 0, noise=False,
+                   sensors=DITHERED)
     z_mc, z_f, z_a = [], [], []
     for seed in SEEDS:
         for m in AVERAGES:
-            proc, res = run(sd.EmptyCupCalibration, "granular", CUP_PLAN, m, seed)
+            proc, res = run(sd.EmptyCupCalibration, "granular", CUP_PLAN, m, seed,
+                            sensors=DITHERED)
             sd_f, sd_a, sd_mc = cup_noise(proc, res, m)
             z_mc.append((res.results["cup_mass"] - clean.results["cup_mass"]) / sd_mc)
             z_f += list((res.points["force_abs"] - clean.points["force_abs"]) / sd_f)
@@ -139,14 +152,18 @@ def test_interlock_trips_at_the_first_record_above_the_limit(averages, monkeypat
     original = InfiniiVisionScope.acquire
 
     def counting(self, channels=None):
-        records.append(channels)
+        records.append(lab.generator[1].frequency_hz)  # the record's drive frequency
         return original(self, channels)
 
     monkeypatch.setattr(InfiniiVisionScope, "acquire", counting)
     with sd.Station.virtual("granular", seed=3) as st:
+        lab = st.rig.lab
         res = sd.CupSweep(st, plan, cup_mass=0.15,
                           settings=sd.Settings(averages=averages, max_accel=limit)).run()
         assert not st.rig.lab.generator[1].output
     assert res.status == "aborted" and res.n_points == 3
     assert f"at 500 Hz (record 1 of {averages})" in res.message
-    assert len(records) == 3 * averages + 1  # the first record at 500 Hz tripped it
+    # every earlier point took its records (autorange may take more), 500 Hz only one
+    for f in (2000.0, 1500.0, 1000.0):
+        assert records.count(f) >= averages and records.count(f) % averages == 0
+    assert records.count(500.0) == 1 and records[-1] == 500.0
