@@ -32,10 +32,12 @@ class Settings:
     averages : int
         Records averaged per point (phasors referred to the drive phase, then averaged).
     autorange : bool
-        On overload raise that input's range and re-acquire; otherwise only flag it.
+        On overload measure that input again at the largest range, and fit every input's
+        range to twice the record's peak (see :mod:`shaker_daq.engine`); otherwise only
+        flag overloads.
     max_drive_vpp : float
         Interlock: refuse larger amplitudes; stop at the first record whose drive monitor
-        exceeds it peak to peak (+5 %).
+        (if one is wired) exceeds it peak to peak (+5 %).
     max_accel : float
         Interlock: stop at the first record whose peak |a| on any accelerometer exceeds it
         (m/s², checked on every record before averaging).

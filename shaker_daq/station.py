@@ -180,7 +180,8 @@ class Station:
             return cls.virtual(info.get("scene", "granular"), info.get("seed", 0),
                                **info.get("params", {}))
         if kind == "visa":
-            return cls.visa(info["generator"], info["scope"], info.get("visa_library", ""),
+            return cls.visa(info["generator"], info.get("scope", info.get("acquisition")),
+                            info.get("visa_library", ""),
                             station=info.get("station"))
         raise ValueError(f"cannot reopen a station of kind {kind!r}; give one explicitly.")
 
