@@ -118,7 +118,7 @@ def _check_all_nxdata(h5, name):
             assert nx.plot_style.axes_scale_types == (("log",) if log else (None,)), g.name
     if "points" in h5["entry"]:
         pts = h5["entry/points"]
-        for key in ("accel_bar", "drive", "drive_bar"):
+        for key in ("accel_bar",):
             assert pts[key].dtype.kind == "c", f"{name}:{key}"
         for key in ("force", "accel_a", "effective_mass", "accel_ref"):
             if key in pts:

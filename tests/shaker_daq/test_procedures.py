@@ -75,7 +75,8 @@ def test_bad_plan_refused_before_any_instrument(station, tmp_path):
     with pytest.raises(ValueError, match="outside the generator's range"):
         CupSweep(station, LinearPlan(100.0, 5e7, 10), out=tmp_path / "x.h5")
     with pytest.raises(ValueError, match="sample rate"):
-        CupSweep(station, LinearPlan(100.0, 1e5, 10), out=tmp_path / "x.h5")
+        CupSweep(station, LinearPlan(100.0, 1e5, 10), out=tmp_path / "x.h5",
+                 settings={"sample_rate_hz": 25600.0})
     with pytest.raises(ValueError, match="max_drive_vpp"):
         CupSweep(station, LinearPlan(100.0, 200.0, 10),
                  settings={"amplitude_vpp": 8.0, "max_drive_vpp": 5.0})
@@ -191,7 +192,8 @@ def test_pause_resume_abort_from_another_thread(station, tmp_path):
 
 
 def test_settle_includes_ring_up_time(station):
-    # settle = settle_periods/f + ringup_times·Q/(πf), then the record n/fs (virtual clock)
+    # settle = settle_periods/f + ringup_times·Q/(πf), then the wait for the next SYNC edge
+    # (less than a period) and the record n/fs (virtual clock)
     f, q = 3000.0, 1000.0
     st = Settings(q_hint=q, settle_periods=10, ringup_times=5, sample_rate_hz=25600.0,
                   record_length=2048)
@@ -199,7 +201,7 @@ def test_settle_includes_ring_up_time(station):
     assert res.ok
     dt = np.diff(res.points["time"])[0]
     expected = 10 / (f + 1) + 5 * q / (np.pi * (f + 1)) + 2048 / 25600.0
-    assert dt == pytest.approx(expected, rel=1e-6)
+    assert expected - 1e-9 <= dt <= expected + 1 / (f + 1)
 
 
 def test_under_resolved_half_power_is_flagged():

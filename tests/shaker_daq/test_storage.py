@@ -63,8 +63,8 @@ def test_nexus_default_chain_and_metadata(station, tmp_path):
         assert entry["instrument"].attrs["NX_class"] == "NXinstrument"
         idn = entry["instrument"]["generator"]["idn"].asstr()[()]
         assert "," in idn
-        snap = json.loads(entry["instrument"]["acquisition"]["snapshot_json"].asstr()[()])
-        assert snap["settings"]["sample_rate"] > 0
+        snap = json.loads(entry["instrument"]["scope"]["snapshot_json"].asstr()[()])
+        assert snap["recorder"]["sample_rate"] > 0 and snap["recorder"]["trigger_source"] == "SYNC"
         assert "force" in snap["channels"]
         sample = entry["sample"]
         assert sample.attrs["NX_class"] == "NXsample"
@@ -86,17 +86,17 @@ def test_raw_records_are_chunked_and_compressed(station, tmp_path):
     assert res.ok
     with h5py.File(path, "r") as h5:
         raw = h5["entry"]["raw"]["records"]
-        assert raw.shape[:2] == (5, 6)  # one record holds every channel
+        assert raw.shape[:2] == (5, 4)  # one record holds every scope channel
         assert raw.compression == "gzip" and raw.chunks is not None
-    # the raw record demodulates to the stored phasor, which is referred to the phase of
-    # the bender drive's monitor (channel 1 of the record): a·|d|/d
+    # the raw record (it starts at the SYNC, the drive's phase 0) demodulates to the stored
+    # phasor, which is referred to the drive's phase: a·|d|/d with d = i (v ∝ sin ωt)
     from analysis.phasors import demodulate
 
     data = read_run(path, raw=True)
     fs = data.settings["sample_rate_hz_used"]
     t = np.arange(data.raw.shape[2]) / fs
-    a, d = demodulate(t, data.raw[2, :2].astype(float), data.points["frequency"][2])
-    assert a * abs(d) / d == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
+    (a,) = demodulate(t, data.raw[2, :1].astype(float), data.points["frequency"][2])
+    assert a / 1j == pytest.approx(data.points["accel_bar"][2], rel=1e-4)
 
 
 _CHILD = textwrap.dedent("""
