@@ -50,12 +50,13 @@ ACCEL_CHANNELS = ("accel_a", "accel_b", "accel_bar")
 DRIVE_MONITORS = ("drive", "drive_bar")
 #: Largest number of re-acquisitions for autorange at one point.
 MAX_AUTORANGE = 4
-#: Autorange: an overloaded channel is measured again at the largest range; a channel's
-#: range is then lowered to the smallest one above HEADROOM × the record's peak (volts at the
-#: input), and the point re-acquired when that gains at least REFIT_GAIN in resolution (a
-#: scope's front-end noise and code steps scale with its range).
+#: Autorange: an overloaded channel is measured again at the largest range; when the smallest
+#: range above HEADROOM × a record's peak (volts at the input) is REFIT_GAIN or more finer
+#: than a channel's, the channel takes it and the point is measured again (a scope's
+#: front-end noise and code steps scale with its range). A point's stored ranges are the
+#: ones its records were taken at.
 HEADROOM = 2.0
-REFIT_GAIN = 4.0
+REFIT_GAIN = 2.0
 
 
 @dataclass
@@ -582,7 +583,7 @@ class Procedure:
             if not self.settings.autorange or attempt == MAX_AUTORANGE:
                 return phasors, over, rec
             if not bad:
-                if self._range_down(acq, rec, ranges) < REFIT_GAIN:
+                if self._range_down(acq, rec, ranges) == 1.0:
                     return phasors, over, rec
                 continue  # much too coarse: measure this point again at the finer ranges
             # a clipped record hides its peak: measure again at the largest range, whose
@@ -598,15 +599,15 @@ class Procedure:
         return phasors, over, rec  # pragma: no cover
 
     def _range_down(self, acq, rec, ranges):
-        """Lower each channel's range to the smallest above HEADROOM × the record's peak;
-        return the largest factor by which a range fell (1: none)."""
+        """Lower each channel whose range is REFIT_GAIN or more above the smallest one above
+        HEADROOM × the record's peak to that one; return the largest factor (1: none)."""
         gain = 1.0
         for c, x in rec.data.items():
             ch = acq.channels[c]
             peak_v = float(np.max(np.abs(x))) * ch.sensitivity
             fits = [r for r in ranges if r >= HEADROOM * peak_v]
             current = ch.range
-            if fits and fits[0] < current * (1 - 1e-9):
+            if fits and fits[0] * REFIT_GAIN <= current * (1 + 1e-9):
                 ch.range = fits[0]
                 gain = max(gain, current / fits[0])
         return gain
