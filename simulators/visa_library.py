@@ -39,7 +39,6 @@ from .infiniivision import InfiniiVision
 from .keysight_33522b import Keysight33522B
 from .keysight_34465a import IDN as DMM_IDN
 from .keysight_34465a import Keysight34465A
-from .stock_yaml import write_stock_yaml  # noqa: F401 - the fixture of tests/shaker_daq
 
 __all__ = ["FALLTHROUGH", "RigVisaLibrary", "SimInstrument", "ADDRESSES"]
 

@@ -6,6 +6,7 @@ import time
 import numpy as np
 import pytest
 
+from instruments.infiniivision import INPUT_RANGES
 from shaker_daq import (
     BarScan,
     CupSweep,
@@ -74,7 +75,8 @@ def test_bad_plan_refused_before_any_instrument(station, tmp_path):
     with pytest.raises(ValueError, match="outside the generator's range"):
         CupSweep(station, LinearPlan(100.0, 5e7, 10), out=tmp_path / "x.h5")
     with pytest.raises(ValueError, match="sample rate"):
-        CupSweep(station, LinearPlan(100.0, 1e5, 10), out=tmp_path / "x.h5")
+        CupSweep(station, LinearPlan(100.0, 1e5, 10), out=tmp_path / "x.h5",
+                 settings={"sample_rate_hz": 25600.0})
     with pytest.raises(ValueError, match="max_drive_vpp"):
         CupSweep(station, LinearPlan(100.0, 200.0, 10),
                  settings={"amplitude_vpp": 8.0, "max_drive_vpp": 5.0})
@@ -91,7 +93,7 @@ def test_fault_mid_run_ends_failed_and_keeps_points(station, tmp_path, kind):
     def on_point(proc, i, values):
         done.append(values["frequency"])
         if i == 9:
-            station.rig.faults.inject(kind, instrument="acquisition", after_commands=3,
+            station.rig.faults.inject(kind, instrument="scope", after_commands=3,
                                       count=None if kind == "timeout" else 1)
 
     out = tmp_path / f"{kind}.h5"
@@ -123,17 +125,26 @@ def test_queued_instrument_error_fails_run(station, tmp_path):
 
 
 def test_overload_autorange(station, tmp_path):
-    # one overloaded record on the force input (fault injection): autorange raises that input
-    # to the next range of the driver's list and re-acquires
-    station.rig.faults.inject("overload", instrument="acquisition", channel="force", count=1)
+    # one overloaded record on the force input (fault injection): autorange measures again at
+    # the largest range, then fits the range to twice the record's peak (volts at the input)
+    station.rig.faults.inject("overload", instrument="scope", channel="force", count=1)
     proc = CupSweep(station, ListPlan([200.0, 400.0]), out=tmp_path / "o.h5")
-    proc._restore_ranges = {"force": 0.1}
+    proc._restore_ranges = {"force": 0.04}
     r = proc.run()
     assert r.ok, r.message
-    assert list(r.points["input_range"][:, 0]) == [0.3, 0.3]
+    # expected: the lab's force at 1 Vpp (8.19 N peak at 200 Hz) × 11.24 mV/N = 92 mV, so the
+    # smallest range above 2 × 92 mV
+    lab = station.rig.lab
+    for k, f in enumerate((200.0, 400.0)):
+        peak_v = abs(0.5 * lab.cup_response(2 * np.pi * f)[0]) * 11.24e-3
+        want = min(x for x in INPUT_RANGES if x >= 2 * peak_v)
+        assert r.points["input_range"][k, 0] == want
     assert not r.points["overload"][:, 0].any()
+    sent = [cmd for cmd, _ in station.rig.transcript("scope")]
+    assert any(c.startswith(":CHAN1:SCAL ") and float(c.split()[-1]) == INPUT_RANGES[-1] / 4
+               for c in sent)  # the largest range in between
     # without autorange the point is kept and flagged
-    station.rig.faults.inject("overload", instrument="acquisition", channel="force", count=1)
+    station.rig.faults.inject("overload", instrument="scope", channel="force", count=1)
     flagged = CupSweep(station, ListPlan([200.0]), out=tmp_path / "o2.h5",
                        settings=Settings(autorange=False))
     r2 = flagged.run()
@@ -181,7 +192,8 @@ def test_pause_resume_abort_from_another_thread(station, tmp_path):
 
 
 def test_settle_includes_ring_up_time(station):
-    # settle = settle_periods/f + ringup_times·Q/(πf), then the record n/fs (virtual clock)
+    # settle = settle_periods/f + ringup_times·Q/(πf), then the wait for the next SYNC edge
+    # (less than a period) and the record n/fs (virtual clock)
     f, q = 3000.0, 1000.0
     st = Settings(q_hint=q, settle_periods=10, ringup_times=5, sample_rate_hz=25600.0,
                   record_length=2048)
@@ -189,7 +201,7 @@ def test_settle_includes_ring_up_time(station):
     assert res.ok
     dt = np.diff(res.points["time"])[0]
     expected = 10 / (f + 1) + 5 * q / (np.pi * (f + 1)) + 2048 / 25600.0
-    assert dt == pytest.approx(expected, rel=1e-6)
+    assert expected - 1e-9 <= dt <= expected + 1 / (f + 1)
 
 
 def test_under_resolved_half_power_is_flagged():
