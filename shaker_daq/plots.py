@@ -14,7 +14,7 @@ from matplotlib.ticker import LogFormatter  # noqa: E402
 from scipy.signal import hilbert  # noqa: E402
 
 from analysis.resonances import power  # noqa: E402
-from shaker_daq.engine import DRIVE_MONITORS  # noqa: E402
+from shaker_daq.acquire import DRIVE_MONITORS  # noqa: E402
 
 __all__ = ["plot_cup", "plot_bar", "plot_modes", "plot_ringdown"]
 
