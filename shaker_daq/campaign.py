@@ -32,7 +32,7 @@ from threadpoolctl import threadpool_limits
 from analysis import paper
 from analysis.campaign import bar_like, mass_resonances
 from analysis.salts import PAPER_DURATION_H, PAPER_SCHEDULE_H, SALTS
-from instruments import Acquisition, Hygrometer, Multimeter, SignalGenerator
+from instruments import Hygrometer, InfiniiVisionScope, Multimeter, SignalGenerator
 from shaker_daq.bar import BarScan, RingDown
 from shaker_daq.control import Aborted, RunControl
 from shaker_daq.cup import CupSweep, EmptyCupCalibration
@@ -273,11 +273,13 @@ class GloveBoxCampaign:
                 self.log.append((now / HOUR, h, t))
 
     def _reset_instruments(self):
-        """*RST the generator and the acquisition: every epoch starts from the same state
-        (and a resumed campaign from the state of an uninterrupted one)."""
+        """*RST the generator and the scope: every epoch starts from the same state (input
+        ranges included), and so a resumed campaign from the state of an uninterrupted one."""
         a, rm = self.station.addresses, self.station.resource_manager
-        for cls, role in ((SignalGenerator, "generator"), (Acquisition, "acquisition")):
-            with cls(rm, a[role]) as inst:
+        sensors = getattr(self.station, "sensors", None)
+        for inst in (SignalGenerator(rm, a["generator"]),
+                     InfiniiVisionScope(rm, a["scope"], sensors=sensors)):
+            with inst:
                 inst.reset()
                 inst.check_errors()
 
