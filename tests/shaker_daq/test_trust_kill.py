@@ -150,10 +150,12 @@ def _continue(out, moment, code):
 
 
 def test_sigint_at_20_moments_always_aborts(tmp_path):
+    # up to point 22 of 24: a SIGINT after the last point finds the run complete (exit 0),
+    # as it should; on an idle machine the last point and the analysis take < 10 ms
     late = [("point", n, d) for n, d in ((1, 0), (2, 0.01), (3, 0.003), (5, 0), (7, 0.01),
                                          (9, 0.003), (10, 0), (11, 0.01), (13, 0.003),
                                          (15, 0), (17, 0.01), (19, 0.003), (21, 0),
-                                         (22, 0.003), (23, 0.01))]
+                                         (20, 0.01), (22, 0.003))]
     moments = EARLY + late
     assert len(moments) == 20
 
