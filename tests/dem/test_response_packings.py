@@ -119,6 +119,20 @@ def test_lammps_5k_rom_against_direct():
     assert err.max() < 1e-6
 
 
+def test_rom_against_direct_on_committed_box(box05):
+    """The fast guard of the slow 5 000-grain check above: the reduced model asked for 1e-8
+    matches direct sparse solves through the band on the committed 300-grain box (3.9e-10
+    measured; the bound is 10× that)."""
+    sysm = linear_response(box05)
+    f = np.geomspace(1000, 8000, 60)
+    rom = sysm.rom(2 * np.pi * f, tol=1e-8, moments=10)
+    pts = 2 * np.pi * f[[5, 30, 55]]
+    ref = sysm.direct(pts)["total"]
+    err = np.abs(rom.evaluate(pts)["total"] - ref) / np.abs(ref)
+    print(f"\nbox300: ROM {len(rom.shifts)} shifts, basis {rom.size}, error {err.max():.2e}")
+    assert err.max() < 4e-9
+
+
 def test_default_cup_resonance_low_khz():
     pk = committed_packing("cup500")
     f = np.geomspace(200, 20000, 160)
