@@ -66,11 +66,11 @@ class Mode:
 
     @property
     def f_hz(self):
-        return self.omega.real / (2 * np.pi)
+        return Resonance(self.omega).f_hz
 
     @property
     def alpha(self):
-        return -self.omega.imag
+        return Resonance(self.omega).alpha
 
     @property
     def q(self):

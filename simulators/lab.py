@@ -342,13 +342,7 @@ class Lab:
         full = self._ranges(channels, ranges)
 
         with self.lock:
-            if self.environment is not None:
-                self.environment.update(self)
-            if self._generator_version != self._last_version:
-                self._last_version = self._generator_version
-                self._records_since_change = 0
-            count = self._records_since_change
-            self._records_since_change += 1
+            count = self._next_record()
             settings = [zlib.crc32(",".join(channels).encode()), n, int(bool(ringdown))]
             settings += _float_bits([fs] + [full[c] for c in channels])
 
@@ -367,6 +361,18 @@ class Lab:
             self.clock.sleep(n / fs)
         return volts, overload
 
+    def _next_record(self):
+        """Under the lock: bring the environment (the glove box) up to now and return the
+        record's count since the generator last changed (which seeds its noise)."""
+        if self.environment is not None:
+            self.environment.update(self)
+        if self._generator_version != self._last_version:
+            self._last_version = self._generator_version
+            self._records_since_change = 0
+        count = self._records_since_change
+        self._records_since_change += 1
+        return count
+
     def signals(self, channels, sample_rate, n_samples, start=None, noise_scale=1.0):
         """Analog sensor volts (float64, with the sensors' own noise) over a time window.
 
@@ -382,13 +388,7 @@ class Lab:
         if not (np.isfinite(fs) and fs > 0) or n < 1:
             raise ValueError(f"`sample_rate` and `n_samples` must be > 0, got {fs!r}, {n!r}.")
         with self.lock:
-            if self.environment is not None:
-                self.environment.update(self)
-            if self._generator_version != self._last_version:
-                self._last_version = self._generator_version
-                self._records_since_change = 0
-            count = self._records_since_change
-            self._records_since_change += 1
+            count = self._next_record()
             now = self.clock.time()
             t0 = now if start is None else float(start)
             clean = self._clean(channels, fs, n, t0, False)
