@@ -17,6 +17,20 @@ wiring, ``stations/virtual.toml``)::
     conditioner_gain = 1.0
 
 A sensor's volts at the scope input are sensitivity × gain × quantity.
+
+The glove-box campaign (§`sec:granmdehum`) also reads a humidity/temperature transmitter
+through two DMMs; its sections are optional (the other commands ignore them)::
+
+    [dmm_humidity]             # 34465A on the transmitter's humidity output
+    address = "TCPIP0::sim-dmm-rh.local::inst0::INSTR"
+
+    [dmm_temperature]          # 34465A on its temperature output
+    address = "TCPIP0::sim-dmm-t.local::inst0::INSTR"
+
+    [transmitter]              # the transmitter's calibration: values at 0 V and at full scale
+    humidity_percent = [0.0, 100.0]
+    temperature_c = [-40.0, 80.0]
+    full_scale_v = 1.0
 """
 
 from __future__ import annotations
@@ -25,6 +39,8 @@ import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from .multimeter import TransmitterScaling
 
 __all__ = ["ScopeSensor", "StationFile", "load_station", "DEFAULT_SCOPE_SENSORS"]
 
@@ -70,13 +86,24 @@ class StationFile:
     scope: str
     sensors: dict
     path: str = ""
+    dmm_humidity: str | None = None
+    dmm_temperature: str | None = None
+    transmitter: TransmitterScaling | None = None
 
     def snapshot(self) -> dict:
         """Plain dict for the run file's instrument snapshot."""
-        return {"path": self.path, "generator": self.generator, "scope": self.scope,
+        snap = {"path": self.path, "generator": self.generator, "scope": self.scope,
                 "sensors": {n: {"input": s.input, "sensitivity_V_per_unit": s.sensitivity,
                                 "units": s.units, "conditioner_gain": s.gain}
                             for n, s in self.sensors.items()}}
+        if self.dmm_humidity:
+            snap.update(dmm_humidity=self.dmm_humidity, dmm_temperature=self.dmm_temperature)
+        if self.transmitter is not None:
+            t = self.transmitter
+            snap["transmitter"] = {"humidity_percent": list(t.humidity_percent),
+                                   "temperature_c": list(t.temperature_c),
+                                   "full_scale_v": t.full_scale_v}
+        return snap
 
 
 def load_station(path) -> StationFile:
@@ -110,4 +137,43 @@ def load_station(path) -> StationFile:
     if not sensors or len(set(inputs)) != len(inputs):
         raise ValueError(f"station file {str(path)!r}: each sensor needs its own scope input "
                          f"(got {inputs}).")
-    return StationFile(addresses["generator"], addresses["scope"], sensors, str(path))
+    dmms = {}
+    for role in ("dmm_humidity", "dmm_temperature"):
+        if role in data:
+            address = data[role].get("address") if isinstance(data[role], dict) else None
+            if not isinstance(address, str) or not address:
+                raise ValueError(f"station file {str(path)!r}: [{role}] needs an `address`.")
+            dmms[role] = address
+    if len(dmms) == 1:
+        missing = ({"dmm_humidity", "dmm_temperature"} - set(dmms)).pop()
+        raise ValueError(f"station file {str(path)!r}: the hygrometer needs both DMMs; "
+                         f"[{missing}] is missing.")
+    return StationFile(addresses["generator"], addresses["scope"], sensors, str(path),
+                       dmms.get("dmm_humidity"), dmms.get("dmm_temperature"),
+                       _transmitter(data.get("transmitter"), path))
+
+
+def _transmitter(entry, path):
+    """The [transmitter] section as a TransmitterScaling (None when absent)."""
+    if entry is None:
+        return None
+    unknown = set(entry) - {"humidity_percent", "temperature_c", "full_scale_v"}
+    if unknown:
+        raise ValueError(f"station file {str(path)!r}: [transmitter] has unknown keys "
+                         f"{sorted(unknown)}; use humidity_percent, temperature_c, "
+                         "full_scale_v.")
+    kw = {}
+    for key in ("humidity_percent", "temperature_c"):
+        if key in entry:
+            pair = entry[key]
+            if not (isinstance(pair, list) and len(pair) == 2
+                    and all(isinstance(v, (int, float)) for v in pair)):
+                raise ValueError(f"station file {str(path)!r}: [transmitter] `{key}` must be "
+                                 f"two numbers [at 0 V, at full scale], got {pair!r}.")
+            kw[key] = tuple(float(v) for v in pair)
+    if "full_scale_v" in entry:
+        kw["full_scale_v"] = entry["full_scale_v"]
+    try:
+        return TransmitterScaling(**kw)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"station file {str(path)!r}: [transmitter]: {exc}") from None

@@ -206,7 +206,9 @@ class GloveBoxCampaign:
         st = self.station
         cal = EmptyCupCalibration(st, LinearPlan(500.0, 8000.0, 12), contents="empty",
                                   settings=self.settings).run().raise_for_status()
-        bar0 = BarScan(st, AdaptivePlan(2900.0, 3150.0), contents="empty",
+        # the calibration has just emptied the cup and the bar's cavity: no second prompt
+        bar0 = BarScan(st, AdaptivePlan(2900.0, 3150.0), contents=None,
+                       sample={"name": "empty cup and cavity", "mass": 0.0},
                        settings=Settings(q_hint=1000.0)).run().raise_for_status()
         mode = min(bar0.results["resonances"], key=lambda r: abs(r["f_hz"] - paper.BAR_F0_HZ))
         st.act("fill")
@@ -217,7 +219,8 @@ class GloveBoxCampaign:
         if "dmm_humidity" not in a or "dmm_temperature" not in a:
             return None
         hyg = Hygrometer(Multimeter(self.station.resource_manager, a["dmm_humidity"]),
-                         Multimeter(self.station.resource_manager, a["dmm_temperature"]))
+                         Multimeter(self.station.resource_manager, a["dmm_temperature"]),
+                         self.station.transmitter)
         hyg.configure()
         return hyg
 
@@ -410,13 +413,14 @@ def read_campaign(path):
     return out
 
 
-def resume_campaign(path, station=None, *, progress=False, control=None):
-    """Continue an interrupted campaign from its first missing epoch."""
+def resume_campaign(path, station=None, *, progress=False, control=None, operator=None):
+    """Continue an interrupted campaign from its first missing epoch (a real rig reopened at
+    its stored addresses, DMMs included, with `operator` to prompt the salt swaps)."""
     data = read_campaign(path)
     plan = CampaignPlan.from_dict(data["plan"])
     own = station is None
     if own:
-        station = Station.from_info(data["station"])
+        station = Station.from_info(data["station"], operator)
     camp = GloveBoxCampaign(station, plan, out=path, calibration=data["calibration"],
                             settings=Settings.from_dict(data["settings"]), control=control,
                             progress=progress)

@@ -46,7 +46,9 @@ from shaker_daq.control import Aborted, RunControl, abort_on_signals  # noqa: E4
 from shaker_daq.plans import AdaptivePlan, LinearPlan, make_plan  # noqa: E402
 
 
-def _station(args):
+def _station(args, **dmms):
+    """The run's station: the real instruments of the flags/station file, or the virtual rig
+    (`dmms`: the hygrometer's DMM addresses, for the campaign)."""
     from shaker_daq.station import Station
 
     if getattr(args, "acquisition", None):
@@ -65,7 +67,7 @@ def _station(args):
     if real:
         try:
             return Station.visa(args.generator, args.scope, args.visa_library,
-                                operator=_prompt_operator, station=args.station)
+                                operator=_prompt_operator, station=args.station, **dmms)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     _dem_log(args.scene)
@@ -311,21 +313,17 @@ def cmd_campaign(args):
     plan = paper_plan() if args.schedule == "paper" else load_plan(args.schedule)
     out = Path(args.out)
     _outputs(args, out)
-    if bool(args.generator) != bool(args.acquisition):
-        raise UsageError("give both --generator and --acquisition for real instruments "
-                         "(or neither for the virtual rig).")
-    for flag, value in (("--visa-library", args.visa_library),
-                        ("--dmm-humidity", args.dmm_humidity),
-                        ("--dmm-temperature", args.dmm_temperature)):
-        if value and not args.generator:
-            raise UsageError(f"{flag} is for real instruments: give --generator and "
-                             "--acquisition too (the virtual rig has its own DMMs).")
-    if args.generator:
-        station = Station.visa(args.generator, args.acquisition, args.visa_library,
-                               operator=_prompt_operator)
-        for role in ("dmm_humidity", "dmm_temperature"):
-            if getattr(args, role):
-                station.addresses[role] = getattr(args, role)
+    dmms = {"dmm_humidity": args.dmm_humidity, "dmm_temperature": args.dmm_temperature}
+    if any(dmms.values()) and not (args.generator or args.scope or args.station):
+        raise UsageError("--dmm-humidity/--dmm-temperature are for real instruments: give "
+                         "--generator and --scope (or --station) too (the virtual rig has "
+                         "its own DMMs).")
+    if args.generator or args.scope or args.station or args.acquisition:
+        station = _station(args, **dmms)
+        if "dmm_humidity" not in station.addresses:
+            print("shaker-daq campaign: no hygrometer DMMs given (--dmm-humidity, "
+                  "--dmm-temperature or the station file's [dmm_humidity]/[dmm_temperature]);"
+                  " the epochs will carry no humidity reading.", file=sys.stderr)
     else:
         station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox())
     t0, c0 = time.time(), time.process_time()
@@ -391,7 +389,8 @@ def cmd_resume(args):
     from shaker_daq.storage import read_run
 
     if is_campaign_file(args.file):
-        res = resume_campaign(args.file, progress=not args.no_progress, control=args.control)
+        res = resume_campaign(args.file, progress=not args.no_progress, control=args.control,
+                              operator=_prompt_operator)
         print(f"{res.procedure}: {res.status}; {len(res.points['epochs'])} epochs in "
               f"{args.file}")
         return EXIT_OK if res.ok else STATUS_EXIT.get(res.status, 1)
@@ -418,7 +417,7 @@ def cmd_resume(args):
             raise UsageError(f"{flag} must be a positive finite number, got {value}.")
     try:
         result = resume(args.file, progress=not args.no_progress, control=args.control,
-                        **limits)
+                        operator=_prompt_operator, **limits)
     except ValueError as exc:
         raise UsageError(f"resume {args.file}: {exc}") from None
     return _report(result)

@@ -25,11 +25,11 @@ class UsageError(Exception):
     """Bad input from the user: printed with what to fix, exit code 2."""
 
 
-def _rig_options(p):
+def _rig_options(p, scenes=SCENES, scene_help="virtual rig scene: what the cup and the bar's "
+                "cavity hold"):
     g = p.add_argument_group("rig (virtual by default; give both VISA addresses, or a "
                              "station file, for real instruments)")
-    g.add_argument("--scene", choices=SCENES, default="granular",
-                   help="virtual rig scene: what the cup and the bar's cavity hold")
+    g.add_argument("--scene", choices=scenes, default="granular", help=scene_help)
     g.add_argument("--seed", type=int, default=0, help="virtual rig noise seed")
     g.add_argument("--generator", metavar="ADDR", help="VISA address of the signal generator")
     g.add_argument("--scope", metavar="ADDR",
@@ -140,18 +140,14 @@ def build_parser():
 
     p = sub.add_parser("campaign", help="the glove-box campaign (§sec:granmdehum): cup sweep, "
                                         "bar scan, ring-down and prediction at each epoch")
-    p.add_argument("--scene", choices=("granular",), default="granular",
-                   help="virtual rig in the glove box (the continuum granular column)")
-    p.add_argument("--seed", type=int, default=0)
+    _rig_options(p, scenes=("granular",),
+                 scene_help="virtual rig in the glove box (the continuum granular column)")
     p.add_argument("--schedule", default="paper",
                    help="'paper' (dry, 43 %%, 73 %%, 90 %%, desiccant over 125 h) or a TOML "
                         "file: schedule = [[hour, source], ...], epochs = [hours]")
-    p.add_argument("--generator", default=None, help="VISA address (real rig)")
-    p.add_argument("--acquisition", default=None, help="VISA address (real rig)")
     p.add_argument("--dmm-humidity", default=None, help="VISA address of the DMM on the "
-                   "transmitter's humidity output (real rig)")
+                   "transmitter's humidity output (real rig; default the station file's)")
     p.add_argument("--dmm-temperature", default=None, help="... on its temperature output")
-    p.add_argument("--visa-library", default="", help="pyvisa library (real rig)")
     p.add_argument("--out", required=True, help="the campaign's NeXus file")
     p.add_argument("--figures", metavar="DIR", default=None,
                    help="write glove_box.png, Mvstime.png, decay_rate.png there")

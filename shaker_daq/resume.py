@@ -65,14 +65,15 @@ def _spec_of(data):
             "settings": settings, "extra": extra, "contents": contents}
 
 
-def resume(path, station=None, *, progress=False, control=None, on_point=None, **limits):
+def resume(path, station=None, *, progress=False, control=None, on_point=None, operator=None,
+           **limits):
     """Continue an incomplete run file at its interrupted stage, same plans and settings.
 
     On the virtual rig the station is reopened from the file (same scene and seed), so the
     result equals an uninterrupted run. `limits` may change the safety limits
     (``max_accel``, ``max_drive_vpp``) for the rest of the run; the change is recorded in
-    the file. Returns the :class:`Result` of the last stage; a complete file is returned as
-    it is.
+    the file. A real rig is reopened at its stored addresses with `operator` (the prompts).
+    Returns the :class:`Result` of the last stage; a complete file is returned as it is.
     """
     unknown = set(limits) - set(LIMITS)
     if unknown:
@@ -92,7 +93,7 @@ def resume(path, station=None, *, progress=False, control=None, on_point=None, *
     Settings.from_dict(spec["settings"])  # a bad limit is refused before the rig opens
     own = station is None
     if own:
-        station = Station.from_info(next(iter(datas.values())).station)
+        station = Station.from_info(next(iter(datas.values())).station, operator)
     try:
         proc = build(station, spec, out=path, control=control, on_point=on_point,
                      progress=progress)

@@ -15,7 +15,7 @@ import pyvisa
 import simulators
 from analysis import paper
 from analysis.models import GRANULAR_DEFAULTS
-from instruments import InstrumentError, load_station
+from instruments import InstrumentError, TransmitterScaling, load_station
 from shaker_daq.clock import WallClock
 from simulators.media import EmptyMedium
 
@@ -85,6 +85,9 @@ class Station:
     sensors : dict, optional
         Scope input wiring (name -> :class:`instruments.ScopeSensor`) from the station file;
         None: :data:`instruments.DEFAULT_SCOPE_SENSORS`.
+    transmitter : instruments.TransmitterScaling, optional
+        The hygrometer's calibration (station file ``[transmitter]``); None: the default
+        0–100 %RH and −40…+80 °C over 0–1 V, which is also the virtual transmitter's.
     """
 
     resource_manager: object
@@ -95,6 +98,7 @@ class Station:
     rig: object = None
     sample: dict = field(default_factory=dict)
     sensors: dict | None = None
+    transmitter: TransmitterScaling | None = None
 
     @classmethod
     def virtual(cls, scene="granular", seed=0, **params):
@@ -120,7 +124,8 @@ class Station:
                    sample)
 
     @classmethod
-    def visa(cls, generator=None, scope=None, visa_library="", operator=None, station=None):
+    def visa(cls, generator=None, scope=None, visa_library="", operator=None, station=None,
+             dmm_humidity=None, dmm_temperature=None):
         """Real instruments at VISA `generator` and `scope` addresses, the wall clock.
 
         Parameters
@@ -135,7 +140,11 @@ class Station:
             ``operator(action)`` asked to ``"empty"`` or ``"fill"`` the cup.
         station : str or Path, optional
             TOML station file (:func:`instruments.load_station`): addresses and the sensors'
-            sensitivities and conditioner gains (default: the virtual rig's wiring).
+            sensitivities and conditioner gains (default: the virtual rig's wiring), and for
+            the glove-box campaign the DMMs' addresses and the transmitter's scaling.
+        dmm_humidity, dmm_temperature : str, optional
+            VISA addresses of the DMMs on the hygrometer's outputs (default the station
+            file's; give both or neither).
 
         Raises
         ------
@@ -144,18 +153,30 @@ class Station:
             library cannot be loaded (the message says which and why). Nothing is opened
             until a procedure runs.
         """
-        sensors = None
+        sensors = transmitter = None
         if station is not None:
             loaded = load_station(station)
             generator = generator or loaded.generator
             scope = scope or loaded.scope
-            sensors = loaded.sensors
+            sensors, transmitter = loaded.sensors, loaded.transmitter
+            dmm_humidity = dmm_humidity or loaded.dmm_humidity
+            dmm_temperature = dmm_temperature or loaded.dmm_temperature
         for name, value in (("generator", generator), ("scope", scope)):
             if not isinstance(value, str) or not value.strip():
                 raise ValueError(f"`{name}` must be a VISA resource name, got {value!r}.")
         if generator == scope:
             raise ValueError(f"`generator` and `scope` are the same address "
                              f"{generator!r}; give each instrument its own.")
+        dmms = {"dmm_humidity": dmm_humidity, "dmm_temperature": dmm_temperature}
+        if any(dmms.values()):
+            for name, value in dmms.items():
+                if not isinstance(value, str) or not value.strip():
+                    raise ValueError(f"`{name}` must be a VISA resource name (the hygrometer "
+                                     f"needs both DMMs), got {value!r}.")
+            taken = {generator, scope}
+            if dmm_humidity == dmm_temperature or taken & set(dmms.values()):
+                raise ValueError("the hygrometer's DMMs need their own addresses, apart from "
+                                 f"each other and the generator's and scope's; got {dmms}.")
         if not isinstance(visa_library, str):
             raise ValueError(f"`visa_library` must be a string, got {visa_library!r}.")
         try:
@@ -172,20 +193,27 @@ class Station:
         info = {"kind": "visa", "generator": generator, "scope": scope,
                 "visa_library": visa_library,
                 "station": None if station is None else str(station)}
-        return cls(rm, {"generator": generator, "scope": scope}, WallClock(), operator, info,
-                   sensors=sensors)
+        addresses = {"generator": generator, "scope": scope}
+        if dmm_humidity:
+            info.update(dmms)
+            addresses.update(dmms)
+        return cls(rm, addresses, WallClock(), operator, info, sensors=sensors,
+                   transmitter=transmitter)
 
     @classmethod
-    def from_info(cls, info):
-        """Reopen a station from its stored :attr:`info`."""
+    def from_info(cls, info, operator=None):
+        """Reopen a station from its stored :attr:`info`; a real rig's gets `operator` (the
+        prompts to empty, fill or swap), the virtual rig keeps its own."""
         kind = info.get("kind")
         if kind == "virtual":
             return cls.virtual(info.get("scene", "granular"), info.get("seed", 0),
                                **info.get("params", {}))
         if kind == "visa":
             return cls.visa(info["generator"], info.get("scope", info.get("acquisition")),
-                            info.get("visa_library", ""),
-                            station=info.get("station"))
+                            info.get("visa_library", ""), operator=operator,
+                            station=info.get("station"),
+                            dmm_humidity=info.get("dmm_humidity"),
+                            dmm_temperature=info.get("dmm_temperature"))
         raise ValueError(f"cannot reopen a station of kind {kind!r}; give one explicitly.")
 
     def describe(self):
