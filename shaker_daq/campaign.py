@@ -47,6 +47,9 @@ __all__ = ["CampaignPlan", "GloveBoxCampaign", "paper_plan", "load_plan", "read_
 
 PROCEDURE = "GloveBoxCampaign"
 HOUR = 3600.0
+#: Each epoch's cup and bar data: signal name, units, long name (NXdata against frequency).
+EPOCH_SIGNALS = {"cup": ("effective_mass", "kg", "M̃ = M₁ + iM₂ of the grains"),
+                 "bar": ("accel_ref", "m/s^2", "bar acceleration referred to the drive's phase")}
 #: Hygrometer log interval while waiting between epochs, s.
 LOG_INTERVAL_S = 1800.0
 #: Epochs of the paper's campaign (h): every 5 h, and 1.5 h / 5 h after each swap.
@@ -303,11 +306,13 @@ class GloveBoxCampaign:
             epochs.attrs["NX_class"] = "NXcollection"
             for rec in self.epochs:
                 g = epochs.create_group(f"epoch_{rec['index']:03d}")
-                for part, names in (("cup", ("frequency", "effective_mass")),
-                                    ("bar", ("frequency", "accel_ref"))):
-                    sub = g.create_group(part)
-                    for n in names:
-                        sub.create_dataset(n, data=rec[part][n])
+                for part, (signal, units, long) in EPOCH_SIGNALS.items():
+                    sub = g.create_group(part)   # each epoch's sweep opens as a plot in silx
+                    sub.attrs.update(NX_class="NXdata", signal=signal, axes="frequency")
+                    f = sub.create_dataset("frequency", data=rec[part]["frequency"])
+                    f.attrs.update(units="Hz", long_name="frequency")
+                    ds = sub.create_dataset(signal, data=rec[part][signal])
+                    ds.attrs.update(units=units, long_name=long)
                 g.attrs["record"] = json.dumps({k: v for k, v in rec.items()
                                                 if k not in ("cup", "bar")})
             if self.epochs:

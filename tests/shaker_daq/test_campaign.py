@@ -131,7 +131,22 @@ def test_measured_and_predicted_agree_once_equilibrated(campaign):
 
 def test_nexus_default_plot(campaign):
     import h5py
+    from silx.io import open as silx_open
+    from silx.io.nxdata import get_default, is_valid_nxdata
 
+    with silx_open(str(campaign[0]["path"])) as f:     # silx finds and validates the plot
+        nx = get_default(f)
+        assert nx is not None and nx.is_valid
+        assert nx.signal.attrs["units"] == "Hz" and len(nx.axes) == 1
+
+        def groups(g):
+            for v in g.values():
+                if hasattr(v, "values"):
+                    if v.attrs.get("NX_class") == "NXdata":
+                        yield v
+                    yield from groups(v)
+        every = list(groups(f))
+        assert len(every) > len(EPOCHS) and all(is_valid_nxdata(g) for g in every)
     with h5py.File(campaign[0]["path"], "r") as h5:   # what silx and h5web open first
         entry = h5[h5.attrs["default"]]
         nx = entry[entry.attrs["default"]]
