@@ -382,6 +382,50 @@ def cmd_analyze(args):
     return EXIT_OK if summary["status"] == "complete" else STATUS_EXIT.get(summary["status"], 1)
 
 
+def cmd_ensemble(args):
+    import itertools
+
+    import numpy as np
+
+    from simulators.dem.ensemble import ensemble
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite and not out.is_dir():
+        raise UsageError(f"--out {out} exists; add --overwrite to rewrite it (members already "
+                         "computed come from the cache, only missing ones run).")
+    _outputs(args, out)
+    for flag, v in (("--seeds", args.seeds), ("--workers", args.workers),
+                    ("--points", args.points)):
+        if v < 1:
+            raise UsageError(f"{flag} must be ≥ 1, got {v}.")
+    if not 0 < args.fmin < args.fmax:
+        raise UsageError(f"need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}.")
+    if args.kind == "box" and (args.fill_height or args.cup_radius):
+        raise UsageError("--fill-height and --cup-radius are for --kind cup.")
+    axes = {"n_particles": args.grains, "fill_height": args.fill_height,
+            "cup_radius": args.cup_radius}
+    axes = {k: v for k, v in axes.items() if v}
+    scenes = [{"kind": args.kind, "friction": args.friction, **dict(zip(axes, combo,
+                                                                         strict=True))}
+              for combo in itertools.product(*axes.values())]
+    freq = np.geomspace(args.fmin, args.fmax, args.points)
+    t0 = time.time()
+    res = ensemble(scenes, args.protocols, args.seeds, freq_hz=freq, out=out,
+                   scheduler=args.scheduler, n_workers=args.workers,
+                   progress=not args.no_progress)
+    mean, std = res.f_g_stats()
+    print(f"ensemble: {len(scenes)} scene(s) × {len(args.protocols)} protocol(s) × "
+          f"{args.seeds} seed(s); {res.computed} computed, the rest from the cache; "
+          f"{time.time() - t0:.1f} s -> {out}")
+    for i, sc in enumerate(scenes):
+        label = ", ".join(f"{k}={v:g}" for k, v in sc.items() if k not in ("kind", "friction"))
+        for j, proto in enumerate(args.protocols):
+            print(f"  {label:40s} {proto:9s} f_g = {mean[i, j]:7.0f} ± {std[i, j]:5.0f} Hz")
+    for idx, why in res.errors.items():
+        print(f"  failed {idx}: {why}", file=sys.stderr)
+    return EXIT_OK if not res.errors else 1
+
+
 def cmd_resume(args):
     from shaker_daq.campaign import is_campaign_file, resume_campaign
     from shaker_daq.modes_file import is_prediction_file
@@ -435,7 +479,7 @@ def cmd_panel(args):
 
 
 COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
-            "campaign": cmd_campaign,
+            "campaign": cmd_campaign, "ensemble": cmd_ensemble,
             "ringdown": cmd_ringdown, "analyze": cmd_analyze, "resume": cmd_resume,
             "panel": cmd_panel}
 

@@ -156,6 +156,31 @@ def build_parser():
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
                    help="TOML file of flag values")
 
+    p = sub.add_parser("ensemble", help="DEM packings scenes × protocols × seeds on Dask: "
+                                        "f_g and M̃ of each filling, one NeXus file")
+    p.add_argument("--kind", choices=("cup", "box"), default="cup", help="scene kind")
+    p.add_argument("--grains", type=int, nargs="+", required=True, metavar="N",
+                   help="grains per filling (one scene per value, crossed with the others)")
+    p.add_argument("--fill-height", type=float, nargs="+", default=None, metavar="M",
+                   help="fill depth(s), m (cup; default the paper's 3.07 cm)")
+    p.add_argument("--cup-radius", type=float, nargs="+", default=None, metavar="M",
+                   help="cup radius(es), m (default the paper's 1.27 cm)")
+    p.add_argument("--friction", type=float, default=0.5, help="grain friction coefficient")
+    p.add_argument("--protocols", nargs="+", default=["pour"],
+                   choices=("pour", "tap", "vibrate", "compact", "pressure"))
+    p.add_argument("--seeds", type=int, default=5, help="fillings per scene and protocol")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler (tcp://host:8786); default a LocalCluster")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    p.add_argument("--fmin", type=float, default=50.0, help="M̃ grid start, Hz")
+    p.add_argument("--fmax", type=float, default=10_000.0, help="M̃ grid stop, Hz")
+    p.add_argument("--points", type=int, default=240, help="M̃ grid points (log-spaced)")
+    p.add_argument("--out", required=True, help="the ensemble's NeXus file")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
+                   help="TOML file of flag values")
+
     p = sub.add_parser("analyze", help="resonances (f_hz, q, alpha) and M̃ summary of a file")
     p.add_argument("file", help="HDF5 run file")
     p.add_argument("--json", action="store_true", help="print JSON")
