@@ -215,7 +215,9 @@ class GloveBoxCampaign:
                        settings=Settings(q_hint=1000.0)).run().raise_for_status()
         mode = min(bar0.results["resonances"], key=lambda r: abs(r["f_hz"] - paper.BAR_F0_HZ))
         st.act("fill")
-        return {"cup_mass": cal.results["cup_mass"], "f0_hz": mode["f_hz"], "q0": mode["q"]}
+        # end_s: where the clock stands after the calibration (a resume continues from it)
+        return {"cup_mass": cal.results["cup_mass"], "f0_hz": mode["f_hz"], "q0": mode["q"],
+                "end_s": float(st.clock.time())}
 
     def _hygrometer(self):
         a = self.station.addresses
@@ -440,8 +442,10 @@ def resume_campaign(path, station=None, *, progress=False, control=None, operato
         return Result(PROCEDURE, "complete", "", str(path), {"epochs": camp.epochs},
                       {"calibration": camp.calibration,
                        "epochs": [_summary(e) for e in camp.epochs]})
-    if camp.epochs:  # the clock continues where the last finished epoch ended
-        station.clock.sleep(max(0.0, camp.epochs[-1]["end_s"] - station.clock.time()))
+    # the clock continues where the last finished epoch (or the calibration) ended
+    done_s = camp.epochs[-1]["end_s"] if camp.epochs else \
+        (camp.calibration or {}).get("end_s", 0.0)
+    station.clock.sleep(max(0.0, done_s - station.clock.time()))
     try:
         return camp.run()
     finally:
