@@ -36,9 +36,19 @@ MATCH_WEIGHT = 0.03
 MIN_Q = 0.5
 #: Expansion factor of the reported uncertainty (k = 2: ≈ 95 % for Gaussian errors).
 COVERAGE_K = 2.0
-#: A mode is unresolved if its expanded uncertainty exceeds these (relative f_R, relative Q).
-MAX_REL_ERR_F = 0.02
-MAX_REL_ERR_Q = 0.5
+#: A mode is unresolved if its uncertainty exceeds these (relative f_R, relative Q): the
+#: default `tolerance` of :func:`predict_modes` (the accuracy asked of a prediction, issue 15).
+MAX_REL_ERR_F = 0.005
+MAX_REL_ERR_Q = 0.10
+#: The ensemble's members (method "ensemble"): AAA tolerances in units of the noise (the
+#: nominal fit first), windows (band widened by these factors) and the interleaved half-grids.
+ENSEMBLE_RTOL = (3.0, 1.0, 10.0)
+ENSEMBLE_WINDOWS = (1.5, 2.0, 3.0)
+#: Parametric bootstrap of method "ensemble": refits of the nominal continuation on its own
+#: values plus fresh noise of the estimated level; a mode lost in more than
+#: :data:`BOOTSTRAP_MAX_LOST` of them is unresolved.
+BOOTSTRAP = 12
+BOOTSTRAP_MAX_LOST = 0.2
 #: ... or if a pole of the model that shapes M̃ at the mode (a share ≥ :data:`POLE_SHARE`
 #: of |M̃ − m∞| there) is narrower (half-width |Im p|) than the sample spacing × this.
 MAX_SPACING_PER_WIDTH = 1.0
@@ -258,8 +268,79 @@ def _window_spread(cavity_bar, model, z):
     return out
 
 
+def _aaa(w, m, noise, factor=ENSEMBLE_RTOL[0]):
+    """AAA continuation with rtol = `factor` × the relative noise (floored at 1e-6)."""
+    return rational.continuation(w, m, method="aaa", rtol=max(1e-6, factor * noise))
+
+
+def ensemble(w, m, band_w, noise):
+    """The continuations of method "ensemble" (name, model): AAA on all samples with the
+    tolerances :data:`ENSEMBLE_RTOL` (the first is the nominal one), on windows about the band
+    (:data:`ENSEMBLE_WINDOWS`) and on the even and odd samples (twice the spacing)."""
+    out = [(f"rtol {k:g} noise", _aaa(w, m, noise, k)) for k in ENSEMBLE_RTOL]
+    for factor in ENSEMBLE_WINDOWS:
+        mask, _ = pole_residue.window(w, band_w, factor)
+        if mask.sum() >= 4 and not mask.all():
+            out.append((f"window {factor:g} band", _aaa(w[mask], m[mask], noise)))
+    for name, sl in (("even samples", slice(0, None, 2)), ("odd samples", slice(1, None, 2))):
+        if w[sl].size >= 4:
+            out.append((name, _aaa(w[sl], m[sl], noise)))
+    return out
+
+
+def _follow(cavity_bar, model, z):
+    """Muller on `model` from mode z: the root if it converges near z (5 % of |z|), else None."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            res = cavity_bar.find_mode(model, z / (2 * np.pi), tol=1e-11, maxiter=60)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+            return None
+    root = complex(res.root)
+    if not res.converged or not np.isfinite(root) or abs(root - z) > 0.05 * abs(z):
+        return None
+    return root if root.imag < 0 else None
+
+
+def _ensemble_spread(cavity_bar, members, mode):
+    """Largest change of (f_R, Q, α) of `mode` over the other members (inf if one loses it)."""
+    out = {"f_hz": 0.0, "q": 0.0, "alpha": 0.0}
+    for _, model in members:
+        z = _follow(cavity_bar, model, mode.omega)
+        if z is None:
+            return {k: np.inf for k in out}
+        for k in out:
+            out[k] = max(out[k], abs(getattr(Mode(z), k) - getattr(mode, k)))
+    return out
+
+
+def bootstrap_models(w, m, model, noise, n=BOOTSTRAP, seed=0):
+    """Nominal continuations refitted on `model`'s values at `w` plus complex Gaussian noise
+    of relative rms `noise` (a parametric bootstrap of the measurement noise)."""
+    rng = np.random.default_rng(seed)
+    y = model(w)
+    scale = noise * np.abs(m) / np.sqrt(2)
+    return [_aaa(w, y + scale * (rng.standard_normal(w.size) + 1j * rng.standard_normal(w.size)),
+                 noise) for _ in range(n)]
+
+
+def _bootstrap_sd(cavity_bar, models, mode):
+    """Standard deviations of (f_R, Q, α) of `mode` over the bootstrap `models` (inf if more
+    than :data:`BOOTSTRAP_MAX_LOST` of them lose it)."""
+    found = [Mode(z) for z in (_follow(cavity_bar, g, mode.omega) for g in models)
+             if z is not None]
+    if len(found) < 2 or len(found) < (1 - BOOTSTRAP_MAX_LOST) * len(models):
+        return {k: np.inf for k in ("f_hz", "q", "alpha")}
+    return {k: float(np.std([getattr(x, k) for x in found], ddof=1))
+            for k in ("f_hz", "q", "alpha")}
+
+
+METHODS = ("ensemble", "pole-residue", "aaa", "bulirsch-stoer")
+
+
 def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=None,
-                  method="pole-residue", noise=None, drive_position=None):
+                  method="ensemble", noise=None, drive_position=None,
+                  tolerance=(MAX_REL_ERR_F, MAX_REL_ERR_Q)):
     """The loaded bar's modes predicted from M̃ sampled on the real axis (Appendices A, B).
 
     Parameters
@@ -268,18 +349,24 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
     freq_hz, effective_mass : the cup sweep (Hz, kg), any order
     band_hz : modes searched in this band (default :func:`default_band` of the empty
         fundamental `f0_hz`, by default the cavity bar's)
-    method : ``"pole-residue"`` (default: :func:`analysis.pole_residue.fit_windowed`),
-        ``"aaa"`` or ``"bulirsch-stoer"`` (:func:`analysis.rational.continuation`, all
-        samples; AAA with rtol = 3 × the noise)
+    method : ``"ensemble"`` (default): the modes of the nominal AAA continuation (all
+        samples, rtol = 3 × the noise) with, as uncertainty, their largest change over the
+        other continuations of :func:`ensemble`; ``"pole-residue"``
+        (:func:`analysis.pole_residue.fit_windowed`, least-squares covariance and window
+        spread, k = 2); ``"aaa"`` or ``"bulirsch-stoer"`` (:func:`analysis.rational.continuation`
+        on all samples, no uncertainty)
     noise : relative noise of the samples (default: estimated from them)
+    tolerance : (relative f_R, relative Q): a mode whose uncertainty exceeds either is
+        reported unresolved, not returned
 
     Returns
     -------
-    BarPrediction. With ``"pole-residue"`` each mode carries expanded uncertainties and a
-    mode is moved to `unresolved` when the band (× :data:`analysis.pole_residue.WINDOW_FACTOR`)
-    holds fewer than :data:`analysis.pole_residue.MIN_WINDOW_SAMPLES` samples, a resonance
-    of M̃ that shapes it is narrower than the sample spacing, or its uncertainty exceeds
-    :data:`MAX_REL_ERR_F` / :data:`MAX_REL_ERR_Q`.
+    BarPrediction. With ``"ensemble"`` and ``"pole-residue"`` each mode carries its
+    uncertainty `err`, and a mode is moved to `unresolved` (with its `err` and a reason) when
+    its uncertainty exceeds `tolerance`, a continuation of the ensemble or more than
+    :data:`BOOTSTRAP_MAX_LOST` of the bootstrap refits lose it ("ensemble"), or the band
+    (× :data:`analysis.pole_residue.WINDOW_FACTOR`) holds fewer than
+    :data:`analysis.pole_residue.MIN_WINDOW_SAMPLES` samples ("pole-residue").
     """
     t0 = time.perf_counter()
     f = np.asarray(freq_hz, float)
@@ -288,6 +375,11 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
         raise ValueError("`freq_hz` and `effective_mass` must be 1-D of the same size ≥ 4")
     if not (np.all(np.isfinite(f)) and np.all(np.isfinite(m)) and np.all(f > 0)):
         raise ValueError("`freq_hz` must be positive and finite, `effective_mass` finite")
+    if method not in METHODS:
+        raise ValueError(f"`method` must be one of {METHODS}, got {method!r}")
+    tol_f, tol_q = (float(t) for t in tolerance)
+    if not (tol_f > 0 and tol_q > 0):
+        raise ValueError(f"`tolerance` must be two positive numbers, got {tolerance!r}")
     o = np.argsort(f)
     f, m = f[o], m[o]
     f0 = cavity_bar.fundamental().f_hz if f0_hz is None else float(f0_hz)
@@ -297,38 +389,56 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
     if noise is None:
         noise = pole_residue.estimate_relative_noise(m)
     w = 2 * np.pi * f
+    band_w = 2 * np.pi * np.array(band)
+    members = []
     if method == "pole-residue":
-        model = pole_residue.fit_windowed(w, m, 2 * np.pi * np.array(band), noise=noise)
+        model = pole_residue.fit_windowed(w, m, band_w, noise=noise)
         window = tuple(model.window / (2 * np.pi))
-    elif method in rational.METHODS:
+        widened = model.widened
+    elif method == "ensemble":
+        members = ensemble(w, m, band_w, noise)
+        model = members[0][1]
+        boot = bootstrap_models(w, m, model, noise)
+        window = (f[0], f[-1])
+        widened = False          # the ensemble itself tells whether the samples suffice
+    else:
         rtol = max(1e-6, 3 * noise) if method == "aaa" else None
         model = rational.continuation(w, m, method=method, rtol=rtol)
         window = (f[0], f[-1])
-    else:
-        raise ValueError(f"`method` must be 'pole-residue' or one of {rational.METHODS}, "
-                         f"got {method!r}")
+        widened = False
     modes = bar_modes(cavity_bar, model, _seeds(model, band, f0), band,
                       drive_position=drive_position)
     unresolved = []
-    if method == "pole-residue":
+    if method in ("pole-residue", "ensemble"):
         kept = []
         for md in modes:
-            u = _uncertainty(cavity_bar, model, md.omega)
-            spread = _window_spread(cavity_bar, model, md.omega)
-            md.err = {k: COVERAGE_K * float(np.hypot(u[k], spread[k])) for k in u}
             reason = None
-            pole = _unresolved_pole(model, f, md.omega)
-            if model.widened:
+            if method == "pole-residue":
+                u = _uncertainty(cavity_bar, model, md.omega)
+                spread = _window_spread(cavity_bar, model, md.omega)
+                md.err = {k: COVERAGE_K * float(np.hypot(u[k], spread[k])) for k in u}
+                pole = _unresolved_pole(model, f, md.omega)
+                if pole is not None:
+                    reason = f"M̃'s resonance near {pole:.0f} Hz is narrower than the sampling"
+            else:
+                spread = _ensemble_spread(cavity_bar, members[1:], md)
+                sd = _bootstrap_sd(cavity_bar, boot, md)
+                md.err = {k: float(np.hypot(spread[k], COVERAGE_K * sd[k])) for k in sd}
+                if not np.isfinite(spread["f_hz"]):
+                    reason = "not found by every continuation of the ensemble"
+                elif not np.isfinite(sd["f_hz"]):
+                    reason = "lost in the noise (bootstrap)"
+            if widened:
                 reason = (f"fewer than {pole_residue.MIN_WINDOW_SAMPLES} samples of M̃ within "
                           f"{pole_residue.WINDOW_FACTOR:g} × the band")
-            elif pole is not None:
-                reason = f"M̃'s resonance near {pole:.0f} Hz is narrower than the sampling"
-            elif not (md.err["f_hz"] <= MAX_REL_ERR_F * md.f_hz
-                      and md.err["q"] <= MAX_REL_ERR_Q * md.q):
-                reason = "uncertainty too large"
+            elif reason is None and not (md.err["f_hz"] <= tol_f * md.f_hz
+                                         and md.err["q"] <= tol_q * md.q):
+                reason = (f"uncertainty above the tolerance ({tol_f:.2%} in f_R, "
+                          f"{tol_q:.0%} in Q)")
             if reason:
                 unresolved.append({"f_hz": md.f_hz, "q": md.q, "kind": md.kind,
-                                   "reason": reason})
+                                   "weight": md.weight, "reason": reason,
+                                   **{f"{k}_err": v for k, v in md.err.items()}})
             else:
                 kept.append(md)
         modes = kept

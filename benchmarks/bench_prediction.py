@@ -28,6 +28,7 @@ import numpy as np
 
 from analysis import beams, loaded_bar, paper, rational
 from simulators import dem
+from simulators.dem.packing import Packing
 from simulators.dem.response import linear_response
 from simulators.media import GranularContinuum
 
@@ -37,7 +38,7 @@ F0_HZ, Q0 = paper.BAR_F0_HZ, paper.BAR_Q0
 RIG_NOISE = 3e-5
 POINTS = (20, 100, 400)
 SWEEP_HZ = (100.0, 10000.0)
-METHODS = ("pole-residue", "aaa", "bulirsch-stoer")
+METHODS = loaded_bar.METHODS
 #: DEM cups: (name, cup_scene arguments): f_g from 1.2 to 5 kHz, 0.1–0.18 kg (the first is
 #: the tests' fixture, tests/data/make_prediction_fixture.py).
 PACKINGS = (
@@ -48,6 +49,10 @@ PACKINGS = (
     ("dem-800-poly", dict(n_particles=800, seed=4, friction=0.3, polydispersity=0.2,
                           fill_height=0.024)),
 )
+#: Committed packings (tests/data, tests/data/make_packings.py) that load the bar: the
+#: 500-grain cup (the boxes hold 0.08 g, which leaves the bar's modes unchanged).
+COMMITTED = ("cup500",)
+DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 
 
 def cavity_bar():
@@ -75,13 +80,16 @@ def media(names=None):
             w = np.asarray(w, complex)
             return medium.effective_mass(w.ravel()).reshape(w.shape)
         yield f"continuum-{preset}", column, json.dumps(medium.params, sort_keys=True)
-    for name, kw in PACKINGS:
+    for name, kw in [(f"dem-{c}", None) for c in COMMITTED] + list(PACKINGS):
         if names and name not in names:
             continue
-        kw = dict(kw)
-        n = kw.pop("n_particles")
-        friction = kw.pop("friction", 0.5)
-        pk = dem.prepare(dem.cup_scene(n, friction=friction, **kw), "pour", progress=True)
+        if kw is None:
+            pk = Packing.load(DATA / f"{name[4:]}.h5")
+        else:
+            kw = dict(kw)
+            n = kw.pop("n_particles")
+            friction = kw.pop("friction", 0.5)
+            pk = dem.prepare(dem.cup_scene(n, friction=friction, **kw), "pour", progress=True)
         response = linear_response(pk)
 
         def mass(w, response=response):
@@ -123,20 +131,29 @@ def reference(name, mass, key, cb):
     return exact, samples, seconds
 
 
-def covered(pairs):
-    """Whether every required mode's predicted error lies within its reported uncertainty."""
-    ok = True
-    for e, p in pairs:
-        if e.weight < loaded_bar.MIN_WEIGHT or p is None or not p.err:
+def stored_media(names=None):
+    """(name, exact modes, samples {N: M̃}) of the stored references tests/data/*_prediction.npz
+    (made by tests/data/make_prediction_fixture.py with :func:`reference`)."""
+    for path in sorted(DATA.glob("*_prediction.npz")):
+        name = path.name[:-len("_prediction.npz")]
+        if names and name not in names:
             continue
-        ok &= abs(p.f_hz - e.f_hz) <= p.err["f_hz"] and abs(p.q - e.q) <= p.err["q"]
-    return ok
+        z = np.load(path)
+        exact = [loaded_bar.Mode(complex(o), float(wt), str(k))
+                 for o, wt, k in zip(z["omega"], z["weight"], z["kind"], strict=True)]
+        yield name, exact, {n: z[f"m{n}"] for n in POINTS}, float(z["static_mass"])
+
+
+def covered(pairs):
+    """Per required mode returned with an uncertainty: whether its error lies within it."""
+    return [abs(p.f_hz - e.f_hz) <= p.err["f_hz"] and abs(p.q - e.q) <= p.err["q"]
+            for e, p in pairs if e.weight >= loaded_bar.MIN_WEIGHT and p is not None and p.err]
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="noise realisations per case")
-    ap.add_argument("--media", nargs="*", help="only these media")
+    ap.add_argument("--media", nargs="*", help="only these media (stored reference names)")
     ap.add_argument("--methods", nargs="*", default=METHODS, choices=METHODS)
     ap.add_argument("--points", nargs="*", type=int, default=POINTS, choices=POINTS)
     ap.add_argument("--noise", nargs="*", type=float, default=(0.0, RIG_NOISE, 10 * RIG_NOISE),
@@ -144,55 +161,63 @@ def main(argv=None):
     args = ap.parse_args(argv)
     cb = cavity_bar()
     print(f"bar: f0 = {F0_HZ} Hz, Q0 = {Q0}; band {loaded_bar.default_band(F0_HZ)} Hz; "
-          f"rig noise {RIG_NOISE:g} (relative rms)")
-    cover = []
-    rows = []
-    for name, mass, key in media(args.media):
-        exact, samples, t_ref = reference(name, mass, key, cb)
-        m0 = complex(mass(np.array([2 * np.pi * 1.0]))[0]).real
-        print(f"\n{name}: M̃(0) = {m0 * 1e3:.1f} g; exact modes ({t_ref:.0f} s): "
+          f"rig noise {RIG_NOISE:g} (relative rms); tolerance {loaded_bar.MAX_REL_ERR_F:.1%} "
+          f"in f_R, {loaded_bar.MAX_REL_ERR_Q:.0%} in Q")
+    print("columns: largest |df/f|, |dQ/Q| of the required modes returned (weight >= "
+          f"{loaded_bar.MIN_WEIGHT}); good = returned within the tolerance, bad = returned "
+          "outside it, unres = required modes reported unresolved, miss = neither, spur = "
+          "spurious modes; cover = returned modes whose error is within their uncertainty")
+    cover = {}
+    for name, exact, samples, m0 in stored_media(args.media):
+        print(f"\n{name}: M̃(0) = {m0 * 1e3:.1f} g; exact modes: "
               + "; ".join(f"{e.f_hz:.1f} Hz Q {e.q:.2f} w {e.weight:.2f}" for e in exact))
         print(f"{'method':>15} {'N':>4} {'noise':>7} {'df/f max':>9} {'dQ/Q max':>9} "
-              f"{'miss':>5} {'spur':>5} {'unres':>5} {'ok':>4} {'cover':>6} {'wall s':>7} {'cpu s':>6}")
+              f"{'good':>5} {'bad':>4} {'unres':>5} {'miss':>5} {'spur':>5} {'cover':>6} "
+              f"{'wall s':>7} {'cpu s':>6}")
         for method in args.methods:
             for n in args.points:
                 f = np.linspace(*SWEEP_HZ, n)
                 for level in args.noise:
-                    stats = []
-                    for seed in range(args.seeds if level else 1):
+                    tot = dict(good=0, bad=0, unres=0, miss=0, spur=0, wall=0.0, cpu=0.0)
+                    df, dq, cv = [], [], []
+                    runs = args.seeds if level else 1
+                    for seed in range(runs):
                         rng = np.random.default_rng(seed)
                         m = samples[n]
                         m = m + level * np.abs(m) * (rng.standard_normal(n)
                                                      + 1j * rng.standard_normal(n)) / np.sqrt(2)
                         cpu = time.process_time()
-                        pred = loaded_bar.predict_modes(cb, f, m, f0_hz=F0_HZ, method=method,
-                                                        noise=None)
-                        cpu = time.process_time() - cpu
+                        pred = loaded_bar.predict_modes(cb, f, m, f0_hz=F0_HZ, method=method)
+                        tot["cpu"] += time.process_time() - cpu
+                        tot["wall"] += pred.seconds
                         c = loaded_bar.compare(pred.modes, exact)
-                        req = [(e, p) for e, p in c["pairs"] if e.weight >= loaded_bar.MIN_WEIGHT]
-                        df = max([abs(p.f_hz / e.f_hz - 1) for e, p in req if p] or [np.nan])
-                        dq = max([abs(p.q / e.q - 1) for e, p in req if p] or [np.nan])
-                        cov = None
-                        if method == "pole-residue" and any(p for e, p in req):
-                            cov = covered(c["pairs"])
-                            cover.append(cov)
-                        stats.append((df, dq, sum(p is None for e, p in req), len(c["spurious"]),
-                                      len(pred.unresolved), c["ok"], cov, pred.seconds, cpu))
-                    s = list(zip(*stats, strict=True))
-                    cvs = [v for v in s[6] if v is not None]
-                    cv = f"{sum(cvs)}/{len(cvs)}" if cvs else "—"
-                    row = (method, n, level, np.nanmax(s[0]) if not np.all(np.isnan(s[0]))
-                           else np.nan, np.nanmax(s[1]) if not np.all(np.isnan(s[1])) else np.nan,
-                           sum(s[2]), sum(s[3]), sum(s[4]), f"{sum(s[5])}/{len(s[5])}", cv,
-                           np.mean(s[7]), np.mean(s[8]))
-                    rows.append((name,) + row)
-                    print(f"{row[0]:>15} {row[1]:4d} {row[2]:7.0e} {row[3]:9.2e} {row[4]:9.2e} "
-                          f"{row[5]:5d} {row[6]:5d} {row[7]:5d} {row[8]:>4} {row[9]:>6} "
-                          f"{row[10]:7.2f} {row[11]:6.2f}", flush=True)
-    if cover:
-        print(f"\nuncertainty (k = {loaded_bar.COVERAGE_K:g}) covers the error in "
-              f"{sum(cover)}/{len(cover)} = {np.mean(cover):.0%} of the pole-residue cases "
-              "with a predicted mode")
+                        tot["spur"] += len(c["spurious"])
+                        for e, p in c["pairs"]:
+                            if e.weight < loaded_bar.MIN_WEIGHT:
+                                continue
+                            if p is None:
+                                near = any(abs(u["f_hz"] / e.f_hz - 1) < 0.05
+                                           for u in pred.unresolved)
+                                tot["unres" if near else "miss"] += 1
+                                continue
+                            df.append(abs(p.f_hz / e.f_hz - 1))
+                            dq.append(abs(p.q / e.q - 1))
+                            good = (df[-1] <= loaded_bar.MAX_REL_ERR_F
+                                    and dq[-1] <= loaded_bar.MAX_REL_ERR_Q)
+                            tot["good" if good else "bad"] += 1
+                        cv += covered(c["pairs"])
+                    cover.setdefault(method, []).extend(cv)
+                    mx = (f"{max(df):9.2e} {max(dq):9.2e}" if df else f"{'—':>9} {'—':>9}")
+                    cvs = f"{sum(cv)}/{len(cv)}" if cv else "—"
+                    print(f"{method:>15} {n:4d} {level:7.0e} {mx} {tot['good']:5d} "
+                          f"{tot['bad']:4d} {tot['unres']:5d} {tot['miss']:5d} "
+                          f"{tot['spur']:5d} {cvs:>6} {tot['wall'] / runs:7.2f} "
+                          f"{tot['cpu'] / runs:6.2f}", flush=True)
+    for method, cv in cover.items():
+        if cv:
+            print(f"\n{method}: the uncertainty covers the error of {sum(cv)}/{len(cv)} = "
+                  f"{np.mean(cv):.0%} of the required modes returned")
+
 
 if __name__ == "__main__":
     main()

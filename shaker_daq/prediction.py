@@ -36,15 +36,18 @@ class Prediction:
         Modes kept (default: the measured M̃ band).
     bar, cavity : dict, optional
         Geometry (defaults: the paper's, :data:`analysis.paper.BAR`, :data:`analysis.paper.CAVITY`).
-    method, rtol : continuation method (``"aaa"``, ``"bulirsch-stoer"``, or
-        ``"pole-residue"``: :func:`analysis.loaded_bar.predict_modes`, with uncertainties,
-        unresolved modes, and the band default 0.5–1.5 f₀) and AAA's tolerance.
+    method : ``"ensemble"`` (default) or ``"pole-residue"``:
+        :func:`analysis.loaded_bar.predict_modes`, each mode with its uncertainty
+        (``f_hz_err``, ``q_err``, ``alpha_err``), the modes the samples do not resolve in
+        ``unresolved``, band default 0.5–1.5 f₀; or ``"aaa"``, ``"bulirsch-stoer"`` (the
+        continuation alone, no uncertainty; band default the measured M̃ band).
+    rtol : AAA's tolerance (method ``"aaa"``).
     """
 
     name = "Prediction"
 
     def __init__(self, freq_hz, effective_mass, f0_hz, *, q0=None, measured=None,
-                 band_hz=None, bar=None, cavity=None, method="aaa", rtol=None,
+                 band_hz=None, bar=None, cavity=None, method="ensemble", rtol=None,
                  drive_position=None):
         f = np.asarray(freq_hz, float)
         m = np.asarray(effective_mass, complex)
@@ -63,8 +66,8 @@ class Prediction:
         self.drive_position = drive_position
 
     def run(self):
-        if self.method == "pole-residue":
-            return self._run_pole_residue()
+        if self.method in ("ensemble", "pole-residue"):
+            return self._run_predict_modes()
         w = 2 * np.pi * self.freq_hz
         rtol = self.rtol
         if rtol is None and self.method == "aaa":
@@ -116,7 +119,7 @@ class Prediction:
                 "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in
                                           np.atleast_1d(self.continued.poles())]}
 
-    def _run_pole_residue(self):
+    def _run_predict_modes(self):
         """:func:`analysis.loaded_bar.predict_modes`: modes with expanded uncertainties
         (``f_hz_err``, ``q_err``, ``alpha_err``) and the modes it cannot resolve."""
         loss = 0.0 if not self.q0 else beams.loss_factor_for_q(self.q0)
@@ -125,7 +128,8 @@ class Prediction:
         self.cavity_bar = cb
         band = self.band_hz if self.band_given else loaded_bar.default_band(self.f0_hz)
         pred = loaded_bar.predict_modes(cb, self.freq_hz, self.effective_mass, band_hz=band,
-                                        f0_hz=self.f0_hz, drive_position=self.drive_position)
+                                        f0_hz=self.f0_hz, method=self.method,
+                                        drive_position=self.drive_position)
         self.continued = pred.model
         self.predicted = [m.as_dict() for m in pred.modes]
         self.table = match_modes(self.measured, self.predicted)

@@ -45,22 +45,53 @@ def dem_100(dem):
     return pred, loaded_bar.compare(pred.modes, exact)
 
 
-def test_dem_100_points_bar_like_mode_near_exact(dem_100):
-    # measured: 0.52 % in f_R, 6.7 % in Q (the grain-like mode 50 Hz above is not separated)
+def test_dem_100_points_bar_like_mode_within_the_tolerance(dem_100):
+    # measured (default method "ensemble"): +0.26 % in f_R (uncertainty 0.25 %), +3.9 % in Q
     pred, c = dem_100
     assert not c["spurious"]
     (e, p), = [(e, p) for e, p in c["pairs"] if e.kind == "bar-like"]
     assert p is not None
-    assert abs(p.f_hz / e.f_hz - 1) < 0.01
-    assert abs(p.q / e.q - 1) < 0.10
+    assert abs(p.f_hz / e.f_hz - 1) < loaded_bar.MAX_REL_ERR_F
+    assert abs(p.q / e.q - 1) < loaded_bar.MAX_REL_ERR_Q
+    assert 0 < p.err["f_hz"] < loaded_bar.MAX_REL_ERR_F * p.f_hz
 
 
 @pytest.mark.xfail(strict=True, reason="issue 15 not met on this fixture: the grain-like mode "
-                   "at 2996 Hz (weight 0.45) overlaps the bar-like one at 2946 Hz and is not "
-                   "resolved from 100 samples; bar-like off by 0.52 % (> 0.5 %)")
+                   "at 2996 Hz (weight 0.45, 50 Hz above the bar-like one and 30 Hz above the "
+                   "packing's line of poles) is absent from every continuation of 100 samples")
 def test_dem_100_points_meets_the_issue_criterion(dem_100):
     pred, c = dem_100
     assert c["ok"]
+
+
+DEM_FIXTURES = ("dem_cup300", "dem_cup500", "dem_cup600")
+
+
+@pytest.mark.parametrize("name", DEM_FIXTURES)
+def test_dem_400_points_each_mode_right_or_unresolved(name, bar):
+    # three DEM cups (tests/data/make_prediction_fixture.py), 400 points at the rig's noise:
+    # every required mode (weight ≥ 0.1) is returned within the tolerance of the exact-M̃
+    # mode or reported unresolved, and nothing spurious is returned. Measured: cup300
+    # −0.11 %/−0.5 % (bar-like), cup500 −0.10 %/−2.2 %, the others unresolved.
+    path = FIXTURE.with_name(f"{name}_prediction.npz")
+    if not path.is_file():
+        pytest.skip(f"fixture {path} missing")
+    z = np.load(path)
+    exact = [Mode(complex(o), float(w), str(k)) for o, w, k in
+             zip(z["omega"], z["weight"], z["kind"], strict=True)]
+    f = np.linspace(*z["sweep_hz"], 400)
+    pred = loaded_bar.predict_modes(bar, f, _noisy(z["m400"], RIG_NOISE, 0), f0_hz=3014.0)
+    c = loaded_bar.compare(pred.modes, exact)
+    assert not c["spurious"]
+    for e, p in c["pairs"]:
+        if e.weight < loaded_bar.MIN_WEIGHT:
+            continue
+        if p is None:
+            assert any(abs(u["f_hz"] / e.f_hz - 1) < 0.05 for u in pred.unresolved), e
+        else:
+            assert abs(p.f_hz / e.f_hz - 1) < loaded_bar.MAX_REL_ERR_F
+            assert abs(p.q / e.q - 1) < loaded_bar.MAX_REL_ERR_Q
+            assert abs(p.f_hz - e.f_hz) <= p.err["f_hz"]
 
 
 def test_dem_20_points_says_unresolved(dem):
@@ -70,12 +101,13 @@ def test_dem_20_points_says_unresolved(dem):
                                     f0_hz=float(z["f0_hz"]))
     assert pred.unresolved, "20 points over 100 Hz–10 kHz cannot resolve the cup's resonances"
     assert all(u["reason"] for u in pred.unresolved)
-    # whatever is still returned is right within its uncertainty
-    c = loaded_bar.compare(pred.modes, exact)
-    assert not c["spurious"]
-    for e, p in c["pairs"]:
-        if p is not None:
-            assert abs(p.f_hz - e.f_hz) <= p.err["f_hz"]
+    assert not pred.modes
+    # the bar-like mode is among the unresolved, with the uncertainty that disqualified it
+    e = max(exact, key=lambda e: e.weight)
+    u = min(pred.unresolved, key=lambda u: abs(u["f_hz"] - e.f_hz))
+    assert abs(u["f_hz"] / e.f_hz - 1) < 0.05
+    assert not u["f_hz_err"] <= loaded_bar.MAX_REL_ERR_F * u["f_hz"] or \
+        not u["q_err"] <= loaded_bar.MAX_REL_ERR_Q * u["q"]
 
 
 def _oscillators(w):
@@ -109,6 +141,23 @@ def test_exact_modes_equal_the_continuation_of_a_rational_medium(bar):
         assert abs(p.weight - e.weight) < 1e-5
     assert sum(e.kind == "bar-like" for e in exact) == 1
     assert max(e.weight for e in exact) == 1.0
+
+
+def test_ensemble_uncertainty_covers_the_error_on_an_analytic_medium(bar):
+    # 100 points at 10 × the rig's noise, 6 noise realisations: the default prediction's
+    # modes against the exact ones (Muller on the callable); measured: 18/18 covered
+    band = loaded_bar.default_band(3014.0)
+    exact = loaded_bar.exact_modes(bar, _oscillators, band, n_seeds=8)
+    f = np.linspace(100, 10000, 100)
+    covered = []
+    for seed in range(6):
+        pred = loaded_bar.predict_modes(bar, f, _noisy(_oscillators(2 * np.pi * f),
+                                                       10 * RIG_NOISE, seed), f0_hz=3014.0)
+        c = loaded_bar.compare(pred.modes, exact)
+        assert c["ok"] and not pred.unresolved
+        covered += [abs(p.f_hz - e.f_hz) <= p.err["f_hz"] and abs(p.q - e.q) <= p.err["q"]
+                    for e, p in c["pairs"] if e.weight >= loaded_bar.MIN_WEIGHT]
+    assert sum(covered) >= 0.9 * len(covered)
 
 
 def test_pole_residue_fit_recovers_poles_with_calibrated_covariance():

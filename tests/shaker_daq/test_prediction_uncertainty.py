@@ -1,4 +1,4 @@
-"""Prediction(method="pole-residue"): uncertainties in the table, the modes file and the plot."""
+"""Prediction (default method "ensemble"): uncertainties in the table, the modes file and the plot."""
 
 import h5py
 import numpy as np
@@ -18,14 +18,14 @@ def _oscillators(w):
     return out
 
 
-def test_pole_residue_prediction_carries_uncertainties(tmp_path):
+def test_default_prediction_carries_uncertainties(tmp_path):
     f = np.linspace(100, 10000, 200)
     rng = np.random.default_rng(0)
     m = _oscillators(2 * np.pi * f)
     m = m + 3e-5 * np.abs(m) * (rng.standard_normal(f.size)
                                 + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
-    aaa = Prediction(f, m, 3014.0, q0=1004).run()["predicted"]
-    out = Prediction(f, m, 3014.0, q0=1004, method="pole-residue").run()
+    aaa = Prediction(f, m, 3014.0, q0=1004, method="aaa").run()["predicted"]
+    out = Prediction(f, m, 3014.0, q0=1004).run()
     assert out["unresolved"] == []
     pred = out["predicted"]
     assert pred and all(r["f_hz_err"] > 0 and r["q_err"] > 0 for r in pred)
