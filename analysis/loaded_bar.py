@@ -340,7 +340,7 @@ METHODS = ("ensemble", "pole-residue", "aaa", "bulirsch-stoer")
 
 def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=None,
                   method="ensemble", noise=None, drive_position=None,
-                  tolerance=(MAX_REL_ERR_F, MAX_REL_ERR_Q)):
+                  tolerance=(MAX_REL_ERR_F, MAX_REL_ERR_Q), min_weight=MIN_WEIGHT):
     """The loaded bar's modes predicted from M̃ sampled on the real axis (Appendices A, B).
 
     Parameters
@@ -358,6 +358,7 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
     noise : relative noise of the samples (default: estimated from them)
     tolerance : (relative f_R, relative Q): a mode whose uncertainty exceeds either is
         reported unresolved, not returned
+    min_weight : modes whose drive-response weight is below this are left out
 
     Returns
     -------
@@ -407,7 +408,7 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
         window = (f[0], f[-1])
         widened = False
     modes = bar_modes(cavity_bar, model, _seeds(model, band, f0), band,
-                      drive_position=drive_position)
+                      drive_position=drive_position, min_weight=min_weight)
     unresolved = []
     if method in ("pole-residue", "ensemble"):
         kept = []

@@ -7,14 +7,16 @@ sampled on the real axis, 100 Hz–10 kHz, N = 20, 100, 400 points, with complex
 noise of relative rms 0, the rig's (3e-5, measured on the virtual rig's granular sweep: rms
 of measured − true M̃ over |M̃|) and 10 × the rig's, over several noise seeds.
 
-Printed: method × N × noise × medium → largest |Δf_R|/f_R and |ΔQ|/Q over the required
-modes (weight ≥ 0.1), modes missed, spurious modes, unresolved modes, whether the reported
-uncertainty covers the error (pole-residue), and wall and CPU time per prediction.
+The references are stored in tests/data/*_prediction.npz (M̃ on the three grids and the
+exact modes; made by tests/data/make_prediction_fixture.py with :func:`reference`): the
+compacted and tapped continuum columns and three DEM cups (300, 500 and 600 grains).
 
-    SHAKER_DAQ_CACHE=/tmp/cache OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3]
+Printed: method × N × noise × medium → largest |Δf_R|/f_R and |ΔQ|/Q over the required modes
+(weight ≥ 0.1) returned; how many were returned within the tolerance (0.5 % in f_R, 10 % in
+Q) or outside it, reported unresolved, or missed; spurious modes; how many returned modes'
+uncertainty covers their error; wall and CPU time per prediction (wall > CPU under load).
 
-Packings are prepared (poured) once and cached (``$SHAKER_DAQ_CACHE``, minutes each), as are
-the reference modes (``$SHAKER_DAQ_CACHE/prediction``, ~1–2 min per packing).
+    OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3] [--methods ...]
 """
 
 import argparse
@@ -39,11 +41,11 @@ RIG_NOISE = 3e-5
 POINTS = (20, 100, 400)
 SWEEP_HZ = (100.0, 10000.0)
 METHODS = loaded_bar.METHODS
-#: DEM cups: (name, cup_scene arguments): f_g from 1.2 to 5 kHz, 0.1–0.18 kg (the first is
-#: the tests' fixture, tests/data/make_prediction_fixture.py).
+#: DEM cups to pour: (name, cup_scene arguments), 0.1–0.18 kg (the first two are stored in
+#: tests/data, tests/data/make_prediction_fixture.py).
 PACKINGS = (
-    ("dem-300-fixture", dict(n_particles=300, seed=5, fill_height=0.02)),
-    ("dem-600", dict(n_particles=600, seed=1)),
+    ("dem-cup300", dict(n_particles=300, seed=5, fill_height=0.02)),
+    ("dem-cup600", dict(n_particles=600, seed=1)),
     ("dem-800-shallow", dict(n_particles=800, seed=2, fill_height=0.018)),
     ("dem-1000", dict(n_particles=1000, seed=3, fill_height=0.025)),
     ("dem-800-poly", dict(n_particles=800, seed=4, friction=0.3, polydispersity=0.2,
@@ -69,8 +71,8 @@ def _cache():
 
 
 def media(names=None):
-    """(name, M̃ callable of complex ω, cache key) for each benchmark medium (a generator:
-    each packing is prepared when reached)."""
+    """(name, M̃ callable of complex ω, cache key) of each medium to make a reference of
+    (tests/data/make_prediction_fixture.py; a generator: each packing is poured when reached)."""
     for preset in ("compacted", "tapped"):
         if names and f"continuum-{preset}" not in names:
             continue

@@ -42,13 +42,16 @@ class Prediction:
         ``unresolved``, band default 0.5–1.5 f₀; or ``"aaa"``, ``"bulirsch-stoer"`` (the
         continuation alone, no uncertainty; band default the measured M̃ band).
     rtol : AAA's tolerance (method ``"aaa"``).
+    tolerance : (relative f_R, relative Q), optional
+        Modes predicted less precisely are reported unresolved (``"ensemble"``,
+        ``"pole-residue"``; default :data:`analysis.loaded_bar.MAX_REL_ERR_F`, ``_Q``).
     """
 
     name = "Prediction"
 
     def __init__(self, freq_hz, effective_mass, f0_hz, *, q0=None, measured=None,
                  band_hz=None, bar=None, cavity=None, method="ensemble", rtol=None,
-                 drive_position=None):
+                 drive_position=None, tolerance=None):
         f = np.asarray(freq_hz, float)
         m = np.asarray(effective_mass, complex)
         o = np.argsort(f)
@@ -61,9 +64,13 @@ class Prediction:
         self.band_hz = tuple(band_hz) if band_hz else (self.freq_hz[0], self.freq_hz[-1])
         self.bar = dict(paper.BAR, **(bar or {}))
         self.cavity = dict(paper.CAVITY, **(cavity or {}))
+        if method not in loaded_bar.METHODS:
+            raise ValueError(f"`method` must be one of {loaded_bar.METHODS}, got {method!r}")
         self.method = method
         self.rtol = rtol
         self.drive_position = drive_position
+        self.tolerance = (tuple(tolerance) if tolerance is not None
+                          else (loaded_bar.MAX_REL_ERR_F, loaded_bar.MAX_REL_ERR_Q))
 
     def run(self):
         if self.method in ("ensemble", "pole-residue"):
@@ -129,7 +136,9 @@ class Prediction:
         band = self.band_hz if self.band_given else loaded_bar.default_band(self.f0_hz)
         pred = loaded_bar.predict_modes(cb, self.freq_hz, self.effective_mass, band_hz=band,
                                         f0_hz=self.f0_hz, method=self.method,
-                                        drive_position=self.drive_position)
+                                        drive_position=self.drive_position,
+                                        min_weight=loaded_bar.MATCH_WEIGHT,
+                                        tolerance=self.tolerance)
         self.continued = pred.model
         self.predicted = [m.as_dict() for m in pred.modes]
         self.table = match_modes(self.measured, self.predicted)

@@ -1,14 +1,20 @@
-"""Make tests/data/dem_cup300_prediction.npz: a 300-grain DEM cup's M̃ and its exact modes.
+"""Make tests/data/<medium>_prediction.npz: a medium's M̃ on three grids and its exact modes.
 
-The packing: ``simulators.dem.cup_scene(300, friction=0.5, seed=5, fill_height=0.02)``
-poured (``prepare(..., "pour")``; ≈ 45 s), M₀ = 0.117 kg, main grain resonance ≈ 4.5 kHz.
-Stored: M̃ (contents only, kg; direct sparse solves of the linear response, default
-damping) on N = 20, 100, 400 points linear over 100 Hz–10 kHz (``m20``, ``m100``, ``m400``),
-and the loaded bar's modes with the exact M̃ at complex ω (``omega`` rad/s, ``weight``,
-``kind``) for the paper's bar with f₀ = 3014 Hz, Q₀ = 1004
-(``benchmarks/bench_prediction.py``'s `reference`, i.e. `analysis.loaded_bar.exact_modes`).
+Each file holds M̃ (contents only, kg) on N = 20, 100, 400 points linear over 100 Hz–10 kHz
+(``m20``, ``m100``, ``m400``) and the loaded bar's modes solved with the exact M̃ at complex ω
+(``omega`` rad/s, ``weight``, ``kind``; `analysis.loaded_bar.exact_modes` through
+``benchmarks/bench_prediction.py``'s `reference`) for the paper's bar, f₀ = 3014 Hz,
+Q₀ = 1004; ``static_mass`` (kg), ``f0_hz``, ``q0``, ``sweep_hz``. Media:
 
-    SHAKER_DAQ_CACHE=/tmp/cache python tests/data/make_prediction_fixture.py
+- ``continuum_compacted``, ``continuum_tapped``: `simulators.media.GranularContinuum` (≈ 30 s);
+- ``dem_cup500``: the committed packing tests/data/cup500.h5, direct sparse solves of its
+  linear response, default damping (≈ 3 min);
+- ``dem_cup300``, ``dem_cup600``: ``cup_scene(300, seed=5, fill_height=0.02)`` and
+  ``cup_scene(600, seed=1)`` poured by ``prepare(..., "pour")`` as of commit 3d0a068 (the
+  preparation has changed since: the same arguments now pour other packings, whose references
+  this script makes under the same names; ≈ 7 and 25 min).
+
+    SHAKER_DAQ_CACHE=/tmp/cache python tests/data/make_prediction_fixture.py [names...]
 """
 
 import sys
@@ -18,31 +24,28 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT))
 
 import bench_prediction as bench  # noqa: E402
 
-from simulators import dem  # noqa: E402
-from simulators.dem.response import linear_response  # noqa: E402
+NAMES = ("continuum_compacted", "continuum_tapped", "dem_cup500", "dem_cup300", "dem_cup600")
 
 
-def main():
-    pk = dem.prepare(dem.cup_scene(300, friction=0.5, seed=5, fill_height=0.02), "pour")
-    response = linear_response(pk)
-
-    def mass(w):
-        w = np.asarray(w, complex)
-        return response.direct(w.ravel())["total"].reshape(w.shape)
-
-    exact, samples, seconds = bench.reference("dem-300-fixture", mass, pk.key(),
-                                              bench.cavity_bar())
-    out = Path(__file__).with_name("dem_cup300_prediction.npz")
-    np.savez_compressed(out, omega=np.array([e.omega for e in exact]),
-                        weight=np.array([e.weight for e in exact]),
-                        kind=np.array([e.kind for e in exact]), static_mass=pk.total_mass,
-                        f0_hz=bench.F0_HZ, q0=bench.Q0, sweep_hz=np.array(bench.SWEEP_HZ),
-                        **{f"m{n}": v for n, v in samples.items()})
-    print(out, [(e.f_hz, e.q, e.weight) for e in exact], f"{seconds:.0f} s")
+def main(names):
+    cb = bench.cavity_bar()
+    wanted = [n.replace("_", "-") for n in (names or NAMES)]
+    for name, mass, key in bench.media(wanted):
+        exact, samples, seconds = bench.reference(name, mass, key, cb)
+        out = Path(__file__).with_name(f"{name.replace('-', '_')}_prediction.npz")
+        m0 = complex(mass(np.array([2 * np.pi * 1e-3]))[0]).real
+        np.savez_compressed(out, omega=np.array([e.omega for e in exact]),
+                            weight=np.array([e.weight for e in exact]),
+                            kind=np.array([e.kind for e in exact]), static_mass=m0,
+                            f0_hz=bench.F0_HZ, q0=bench.Q0, sweep_hz=np.array(bench.SWEEP_HZ),
+                            **{f"m{n}": v for n, v in samples.items()})
+        print(out, [(round(e.f_hz, 1), round(e.q, 2), round(e.weight, 2)) for e in exact],
+              f"{seconds:.0f} s", flush=True)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
