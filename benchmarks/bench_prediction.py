@@ -152,6 +152,38 @@ def covered(pairs):
             for e, p in pairs if e.weight >= loaded_bar.MIN_WEIGHT and p is not None and p.err]
 
 
+def figure(path, cb, names=None, n=400, level=RIG_NOISE):
+    """The complex plane of each medium: exact modes and the default prediction (N points,
+    rig noise, seed 0) with its uncertainty, returned (filled) and unresolved (open)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    media_ = list(stored_media(names))
+    fig, axes = plt.subplots(1, len(media_), figsize=(3.2 * len(media_), 3.2), squeeze=False)
+    for ax, (name, exact, samples, _) in zip(axes[0], media_, strict=True):
+        rng = np.random.default_rng(0)
+        m = samples[n]
+        m = m + level * np.abs(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n)) / 2**0.5
+        pred = loaded_bar.predict_modes(cb, np.linspace(*SWEEP_HZ, n), m, f0_hz=F0_HZ)
+        for e in exact:
+            ax.plot(e.f_hz, e.q, "kx", ms=8 if e.weight >= loaded_bar.MIN_WEIGHT else 4)
+        for p in pred.modes:
+            ax.errorbar(p.f_hz, p.q, xerr=p.err["f_hz"], yerr=p.err["q"], fmt="o", color="C0")
+        for u in pred.unresolved:
+            ax.errorbar(u["f_hz"], u["q"], xerr=min(u["f_hz_err"], 500),
+                        yerr=min(u["q_err"], 50), fmt="o", mfc="none", color="C3")
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("f_R (Hz)")
+        ax.set_ylim(0, 1.6 * max(e.q for e in exact))
+    axes[0][0].set_ylabel("Q")
+    fig.suptitle(f"exact (x; small: weight < {loaded_bar.MIN_WEIGHT}), predicted (blue), "
+                 f"unresolved (red, open): N = {n}, noise {level:g}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="noise realisations per case")
@@ -160,8 +192,13 @@ def main(argv=None):
     ap.add_argument("--points", nargs="*", type=int, default=POINTS, choices=POINTS)
     ap.add_argument("--noise", nargs="*", type=float, default=(0.0, RIG_NOISE, 10 * RIG_NOISE),
                     help="relative noise levels")
+    ap.add_argument("--png", help="also draw the complex plane of each medium (N = 400, "
+                    "rig noise) to this file")
     args = ap.parse_args(argv)
     cb = cavity_bar()
+    if args.png:
+        figure(args.png, cb, args.media)
+        print(f"figure: {args.png}")
     print(f"bar: f0 = {F0_HZ} Hz, Q0 = {Q0}; band {loaded_bar.default_band(F0_HZ)} Hz; "
           f"rig noise {RIG_NOISE:g} (relative rms); tolerance {loaded_bar.MAX_REL_ERR_F:.1%} "
           f"in f_R, {loaded_bar.MAX_REL_ERR_Q:.0%} in Q")

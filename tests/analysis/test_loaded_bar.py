@@ -1,8 +1,8 @@
 """Loaded-bar modes: the exact-M̃ reference and the prediction from noisy real-axis samples.
 
-The DEM fixture (tests/data/dem_cup300_prediction.npz, made by make_prediction_fixture.py):
-a poured 300-grain cup, its M̃ on 20/100/400 points over 100 Hz–10 kHz and the loaded bar's
-modes solved with the exact M̃ at complex ω.
+The DEM fixtures (tests/data/dem_cup{300,500,600}_prediction.npz, make_prediction_fixture.py):
+a cup's M̃ on 20/100/400 points over 100 Hz–10 kHz and the loaded bar's modes solved with the
+exact M̃ at complex ω (direct solves of the packing's linear response).
 """
 
 from pathlib import Path

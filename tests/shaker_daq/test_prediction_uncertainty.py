@@ -1,7 +1,10 @@
 """Prediction (default method "ensemble"): uncertainties in the table, the modes file and the plot."""
 
+from pathlib import Path
+
 import h5py
 import numpy as np
+import pytest
 
 from shaker_daq.modes_file import write_modes_file
 from shaker_daq.plots import plot_modes
@@ -39,3 +42,21 @@ def test_default_prediction_carries_uncertainties(tmp_path):
         assert np.allclose(h5["entry/predicted/f_hz_err"][()], [r["f_hz_err"] for r in pred])
         assert "imag_f_errors" in h5["entry/predicted"]
     assert plot_modes([], pred, tmp_path / "modes.png", f0_hz=3014.0).exists()
+
+
+def test_twenty_points_of_a_dem_cup_are_reported_unresolved():
+    # tests/data/dem_cup300_prediction.npz: a poured 300-grain cup's M̃ on 20 points over
+    # 100 Hz–10 kHz (520 Hz apart; the cup's resonances are ~300 Hz wide)
+    path = Path(__file__).resolve().parents[1] / "data" / "dem_cup300_prediction.npz"
+    if not path.is_file():
+        pytest.skip(f"fixture {path} missing (tests/data/make_prediction_fixture.py)")
+    z = np.load(path)
+    out = Prediction(np.linspace(*z["sweep_hz"], 20), z["m20"], 3014.0, q0=1004).run()
+    assert out["predicted"] == []
+    assert out["unresolved"] and all(u["reason"] for u in out["unresolved"])
+
+
+def test_unknown_method_is_refused_up_front():
+    f = np.linspace(100, 10000, 50)
+    with pytest.raises(ValueError, match="method"):
+        Prediction(f, _oscillators(2 * np.pi * f), 3014.0, method="spline")
