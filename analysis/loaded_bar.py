@@ -7,12 +7,15 @@ Two routes to the same modes, so that one checks the other:
     model): Muller on det H(ω) (Eqs. `tim`, `accbc`, `bm`) with the true M̃ at every iterate,
     seeded on a grid of the band in the complex plane. No real lab has this reference.
 :func:`predict_modes`
-    M̃ is known only as noisy samples on the real axis: continued to complex ω (Appendix B)
-    by the noise-aware pole–residue model (:mod:`analysis.pole_residue`, the default) or by
-    AAA / Bulirsch–Stoer (:mod:`analysis.rational`), then the same Muller, seeded from the
-    model's poles. Each mode carries an uncertainty (noise propagated through the
-    least-squares covariance, plus the spread over fit windows), and modes the samples
-    cannot resolve are reported as such instead of being returned.
+    M̃ is known only as noisy samples on the real axis: continued to complex ω (Appendix B),
+    then the same Muller, seeded from the continuation's poles. The default ("ensemble"):
+    the nominal AAA continuation (rtol from the noise), each mode followed into the other
+    continuations of :func:`ensemble` (other tolerances, windows, the interleaved
+    half-grids) and into refits on fresh noise (:func:`bootstrap_models`); the largest
+    change, in quadrature with twice the bootstrap's spread, is the mode's uncertainty, and a mode known
+    less well than the tolerance asked is reported unresolved instead of being returned.
+    Also: the least-squares pole–residue model (:mod:`analysis.pole_residue`), AAA and
+    Bulirsch–Stoer (:mod:`analysis.rational`) alone.
 
 A mode's *weight* is its peak in the bar's drive response, |Res u|/α, relative to the
 largest in the band (the bar-like mode, weight 1): modes of the packing that barely couple to
