@@ -174,7 +174,7 @@ class BarPrediction:
     Attributes
     ----------
     modes : list of Mode (resolved ones, with `err`)
-    unresolved : list of dict (``f_hz``, ``q``, ``reason``): modes found but not resolved
+    unresolved : list of dict (:meth:`Mode.as_dict` and ``reason``): modes found, not resolved
     model : the continuation used (callable of complex ω)
     window_hz : (lo, hi) of the samples fitted
     noise : relative noise level used
@@ -440,9 +440,7 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
                 reason = (f"uncertainty above the tolerance ({tol_f:.2%} in f_R, "
                           f"{tol_q:.0%} in Q)")
             if reason:
-                unresolved.append({"f_hz": md.f_hz, "q": md.q, "kind": md.kind,
-                                   "weight": md.weight, "reason": reason,
-                                   **{f"{k}_err": v for k, v in md.err.items()}})
+                unresolved.append({**md.as_dict(), "reason": reason})
             else:
                 kept.append(md)
         modes = kept

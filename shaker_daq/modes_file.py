@@ -14,9 +14,11 @@ __all__ = ["write_modes_file", "read_modes_file", "is_prediction_file"]
 def write_modes_file(path, prediction):
     """Write a :class:`~shaker_daq.prediction.Prediction` result as a NeXus file.
 
-    NXdata ``predicted`` (default) and ``measured``: Im f = −α/2π against Re f, with Q, α and
-    the bar-like / grain-like mark of each mode, and ``f_hz_err``, ``q_err``, ``alpha_err``
-    (expanded uncertainties, k = 2) when the modes carry them; the table as JSON.
+    NXdata ``predicted`` (default), ``measured`` and ``unresolved`` (modes the prediction
+    found but could not resolve): Im f = −α/2π against Re f, with Q, α and the bar-like /
+    grain-like mark of each mode, and ``f_hz_err``, ``q_err``, ``alpha_err`` (the
+    uncertainties, :func:`analysis.loaded_bar.predict_modes`) when the modes carry them;
+    the table and the whole result as JSON.
     """
     with h5py.File(path, "w") as h5:
         h5.attrs["default"] = "entry"
@@ -29,7 +31,7 @@ def write_modes_file(path, prediction):
         _str(entry, "title", "Prediction: loaded-bar complex modes from the cup's M̃ (§sec:timo)")
         _str(entry, "program_name", "shaker-daq", version=__version__)
         names = []
-        for key in ("predicted", "measured"):
+        for key in ("predicted", "measured", "unresolved"):
             rows = sorted(prediction.get(key) or [], key=lambda r: r["f_hz"])
             if not rows:
                 continue
@@ -50,10 +52,10 @@ def write_modes_file(path, prediction):
             for key_, unit in (("f_hz", "Hz"), ("q", ""), ("alpha", "1/s")):
                 if all(f"{key_}_err" in r for r in rows):
                     cols[f"{key_}_err"] = ([r[f"{key_}_err"] for r in rows], unit,
-                                           f"expanded uncertainty (k = 2) of {key_}")
+                                           f"uncertainty of {key_}")
             if "alpha_err" in cols:   # NeXus: uncertainties of the signal
                 cols["imag_f_errors"] = ([r["alpha_err"] / (2 * np.pi) for r in rows], "Hz",
-                                         "expanded uncertainty (k = 2) of Im f_R")
+                                         "uncertainty of Im f_R")
             for name, (arr, units, long_name) in cols.items():
                 ds = nx.create_dataset(name, data=np.asarray(arr))
                 ds.attrs["units"] = units
@@ -79,7 +81,9 @@ def write_modes_file(path, prediction):
 def is_prediction_file(path):
     try:
         with h5py.File(path, "r") as h5:
-            return "entry" in h5 and "predicted" in h5["entry"] and "points" not in h5["entry"]
+            entry = h5.get("entry")
+            return (entry is not None and "points" not in entry
+                    and "prediction_json" in entry.get("results", {}))
     except OSError:
         return False
 
@@ -92,5 +96,6 @@ def read_modes_file(path):
         table = json.loads(res["table_json"].asstr()[()])
     return {"file": str(path), "procedure": "Prediction", "status": "complete",
             "resonances": pred.get("predicted", []), "measured": pred.get("measured", []),
+            "unresolved": pred.get("unresolved", []),
             "f0_hz": pred.get("f0_hz"), "q0": pred.get("q0"), "hinge": pred.get("hinge"),
             "i1": pred.get("i1"), "table": table}

@@ -6,7 +6,7 @@ import h5py
 import numpy as np
 import pytest
 
-from shaker_daq.modes_file import write_modes_file
+from shaker_daq.modes_file import is_prediction_file, read_modes_file, write_modes_file
 from shaker_daq.plots import plot_modes
 from shaker_daq.prediction import Prediction, format_table
 
@@ -44,7 +44,7 @@ def test_default_prediction_carries_uncertainties(tmp_path):
     assert plot_modes([], pred, tmp_path / "modes.png", f0_hz=3014.0).exists()
 
 
-def test_twenty_points_of_a_dem_cup_are_reported_unresolved():
+def test_twenty_points_of_a_dem_cup_are_reported_unresolved(tmp_path):
     # tests/data/dem_cup300_prediction.npz: a poured 300-grain cup's M̃ on 20 points over
     # 100 Hz–10 kHz (520 Hz apart; the cup's resonances are ~300 Hz wide)
     path = Path(__file__).resolve().parents[1] / "data" / "dem_cup300_prediction.npz"
@@ -54,6 +54,14 @@ def test_twenty_points_of_a_dem_cup_are_reported_unresolved():
     out = Prediction(np.linspace(*z["sweep_hz"], 20), z["m20"], 3014.0, q0=1004).run()
     assert out["predicted"] == []
     assert out["unresolved"] and all(u["reason"] for u in out["unresolved"])
+    # the file of a prediction with nothing resolved is still a prediction file, and says why
+    path = write_modes_file(tmp_path / "modes.h5", out)
+    assert is_prediction_file(path)
+    back = read_modes_file(path)
+    assert back["resonances"] == [] and len(back["unresolved"]) == len(out["unresolved"])
+    with h5py.File(path) as h5:
+        expected = [u["f_hz_err"] for u in sorted(out["unresolved"], key=lambda u: u["f_hz"])]
+        assert np.allclose(h5["entry/unresolved/f_hz_err"][()], expected)
 
 
 def test_unknown_method_is_refused_up_front():
