@@ -141,7 +141,7 @@ class Prediction:
                                         tolerance=self.tolerance)
         self.continued = pred.model
         self.predicted = [m.as_dict() for m in pred.modes]
-        self.table = match_modes(self.measured, self.predicted)
+        self.table = match_modes(self.measured, self.predicted, pred.unresolved)
         return {"f0_hz": self.f0_hz, "q0": self.q0 or float("nan"),
                 "hinge": float(getattr(cb, "hinge", float("nan"))), "i1": float(cb.i1()),
                 "predicted": self.predicted, "measured": self.measured, "table": self.table,
@@ -149,8 +149,10 @@ class Prediction:
                 "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in pred.model.poles()]}
 
 
-def match_modes(measured, predicted):
-    """Pair measured and predicted modes (nearest in the complex plane, greedy)."""
+def match_modes(measured, predicted, unresolved=()):
+    """Pair measured and predicted modes (nearest in the complex plane, greedy); each
+    unresolved mode goes to the row of an unpaired measured mode within 5 % in f_R (key
+    ``"unresolved"``) or to a row of its own."""
     rows = []
     used = set()
     for m in sorted(measured, key=lambda r: r["f_hz"]):
@@ -170,7 +172,14 @@ def match_modes(measured, predicted):
     for j, p in enumerate(predicted):
         if j not in used:
             rows.append({"measured": None, "predicted": p})
-    rows.sort(key=lambda r: (r["measured"] or r["predicted"])["f_hz"])
+    for u in unresolved:
+        free = [r for r in rows if r["measured"] and r["predicted"] is None
+                and "unresolved" not in r and abs(r["measured"]["f_hz"] / u["f_hz"] - 1) < 0.05]
+        if free:
+            min(free, key=lambda r: abs(r["measured"]["f_hz"] - u["f_hz"]))["unresolved"] = u
+        else:
+            rows.append({"measured": None, "predicted": None, "unresolved": u})
+    rows.sort(key=lambda r: (r["measured"] or r["predicted"] or r["unresolved"])["f_hz"])
     return rows
 
 
@@ -180,20 +189,28 @@ def format_table(table):
              f"{'predicted f_R (Hz)':>18} {'Q':>8} {'alpha (1/s)':>12} | kind"]
     lines.append("-" * len(lines[0]))
 
-    def cell(r):
+    def cell(r, unresolved=None):
+        if r is None and unresolved is not None:
+            u = unresolved
+            return (f"{'unresolved':>10} ({u['f_hz']:.0f} ± {u['f_hz_err']:.0f} Hz, Q "
+                    f"{u['q']:.1f} ± {u['q_err']:.1f})")[:40].ljust(40)
         if r is None:
             return f"{'—':>18} {'—':>8} {'—':>12}"
-        if "f_hz_err" in r:   # predicted with expanded (k = 2) uncertainties
+        if "f_hz_err" in r:   # predicted with uncertainties
             return (f"{r['f_hz']:10.1f} ± {r['f_hz_err']:5.1f} {r['q']:5.1f} ± "
                     f"{r['q_err']:4.1f} {r['alpha']:12.2f}")
         return f"{r['f_hz']:18.1f} {r['q']:8.1f} {r['alpha']:12.2f}"
 
+    notes = []
     for row in table:
-        kind = (row["measured"] or row["predicted"]).get("kind", "")
+        u = row.get("unresolved")
+        kind = (row["measured"] or row["predicted"] or u).get("kind", "")
         pk = (row["predicted"] or {}).get("kind")
         if row["measured"] and pk and pk != kind:
             kind = f"{kind} (pred. {pk})"
-        lines.append(f"{cell(row['measured'])} | {cell(row['predicted'])} | {kind}")
-    return "\n".join(lines)
+        lines.append(f"{cell(row['measured'])} | {cell(row['predicted'], u)} | {kind}")
+        if u is not None:
+            notes.append(f"  unresolved near {u['f_hz']:.0f} Hz: {u['reason']}")
+    return "\n".join(lines + notes)
 
 

@@ -54,6 +54,7 @@ def test_twenty_points_of_a_dem_cup_are_reported_unresolved(tmp_path):
     out = Prediction(np.linspace(*z["sweep_hz"], 20), z["m20"], 3014.0, q0=1004).run()
     assert out["predicted"] == []
     assert out["unresolved"] and all(u["reason"] for u in out["unresolved"])
+    assert "unresolved near" in format_table(out["table"])
     # the file of a prediction with nothing resolved is still a prediction file, and says why
     path = write_modes_file(tmp_path / "modes.h5", out)
     assert is_prediction_file(path)
