@@ -64,8 +64,11 @@ class CampaignPlan:
     schedule_h: list
     epochs_h: list
     name: str = "custom"
+    # 80 cup points (94 Hz apart): the prediction (`Prediction`'s default) resolves the
+    # bar-like mode within 0.5 % / 10 % at every epoch of the paper run; at 36-40 points it
+    # reports it unresolved at 3 of 7 epochs
     cup: dict = field(default_factory=lambda: {"kind": "lin", "start_hz": 500.0,
-                                               "stop_hz": 8000.0, "points": 40})
+                                               "stop_hz": 8000.0, "points": 80})
     bar: dict = field(default_factory=lambda: {"kind": "adaptive", "start_hz": 1500.0,
                                                "stop_hz": 5500.0, "coarse_points": 81})
 
@@ -264,6 +267,7 @@ class GloveBoxCampaign:
         pr = Prediction(f, m, cal["f0_hz"], q0=cal["q0"], measured=rec["measured"],
                         band_hz=(plan.bar["start_hz"], plan.bar["stop_hz"])).run()
         rec["predicted"] = pr["predicted"]
+        rec["unresolved"] = pr["unresolved"]
         rec["end_s"] = st.clock.time()
         if self.progress:
             print(_line(rec), flush=True)

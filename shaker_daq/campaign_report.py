@@ -21,15 +21,18 @@ __all__ = ["format_campaign", "plot_glove_box", "plot_mvstime", "plot_decay_rate
 _KIND = {"bar-like": "B", "grain-like": "G"}
 
 
-def _modes(modes):
+def _modes(modes, unresolved=()):
+    """Modes as text (B bar-like, G grain-like); an unresolved prediction ends in "?"."""
+    tagged = [(r, "") for r in modes] + [(r, "?") for r in unresolved]
     return "; ".join(f"{r['f_hz']:.0f} Hz Q {r['q']:.1f} α {r['alpha']:.0f} "
-                     f"{_KIND.get(r.get('kind'), '?')}" for r in sorted(modes, key=lambda r:
-                                                                      r["f_hz"])) or "—"
+                     f"{_KIND.get(r.get('kind'), '?')}{tag}"
+                     for r, tag in sorted(tagged, key=lambda x: x[0]["f_hz"])) or "—"
 
 
 def format_campaign(data):
     """The campaign as text: per epoch time, humidity, f_g ± width, measured and predicted
-    bar modes (f_R, Q, α, kind: B bar-like, G grain-like)."""
+    bar modes (f_R, Q, α, kind: B bar-like, G grain-like; "?" a predicted mode the sweep
+    did not resolve within the prediction's tolerance)."""
     cal = data["calibration"] or {}
     lines = [f"glove-box campaign ({data['plan']['name']}): status {data['status']}"
              + (f" ({data['message']})" if data["message"] else ""),
@@ -40,7 +43,7 @@ def format_campaign(data):
     for rec, s in zip(data["epochs"], data["summary"], strict=True):
         lines.append(f"{s['hour']:6.1f} {100 * s['humidity']:6.1f} {s['temperature_c']:6.1f} "
                      f"{s['f_g']:9.0f} {s['width_g']:6.0f}  {_modes(rec['measured'])}  |  "
-                     f"{_modes(rec['predicted'])}")
+                     f"{_modes(rec['predicted'], rec.get('unresolved', ()))}")
     return "\n".join(lines)
 
 

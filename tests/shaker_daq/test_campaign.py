@@ -27,7 +27,7 @@ from shaker_daq.station import Station
 ROOT = Path(__file__).resolve().parents[2]
 #: A short paper campaign: the end of each stage, and three epochs at 90 %.
 EPOCHS = [3.0, 39.0, 79.0, 88.0, 95.0, 104.0, 124.0]
-PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 36},
+PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 80},
          "bar": {"kind": "adaptive", "start_hz": 1500.0, "stop_hz": 5500.0,
                  "coarse_points": 61}}
 
