@@ -72,18 +72,18 @@ class ContactLaw:
     tau_film: float = 600.0
     tau_min: float = 360.0
     tau_max: float = 3.6e5
-    stiffening_film: float = 0.15
-    stiffening_exponent: float = 3.5
-    stiffening_bridge: float = 4.0
+    stiffening_film: float = 0.0834
+    stiffening_exponent: float = 4.21
+    stiffening_bridge: float = 1.41
     screening: float = 0.5
-    damping_dry: float = 0.11
-    damping_film: float = 0.19
-    damping_exponent: float = 3.3
+    damping_dry: float = 0.0540
+    damping_film: float = 0.154
+    damping_exponent: float = 3.95
     theta_ref: float = 2.0
     solid_initial: float = 0.08
     solid_gain: float = 30.0
     solid_stiffness: float = 4.72
-    solid_damping: float = 0.02
+    solid_damping: float = 0.00415
 
     def __post_init__(self):
         for name, value in asdict(self).items():
@@ -275,20 +275,26 @@ def contact_history(law, time, humidity):
 PAPER_CONTACTS = ContactLaw()
 
 #: Which parameters of `PAPER_CONTACTS` were fitted once to the paper's targets (the rest
-#: follow from the sources named): parameter → the target it is set by.
+#: follow from the sources named): parameter → the target it is set by. The stiffness and loss
+#: parameters marked (fit) are the result of `benchmarks/fit_contact_law.py` (Nelder–Mead, 200
+#: trials from a physical guess, on all of that script's targets at once; the values are its
+#: output rounded to 3 digits); the others were set by hand on their own target.
 FITTED = {
     "dry_sound_speed (simulators.media.HumidGranular)": "f_g ≈ 2.0 kHz in the first dry state",
-    "stiffening_film": "f_g rising from ≈ 2.0 kHz (dry) at 43 % (Fig. `Mvstime`)",
-    "stiffening_exponent": "f_g below f₀ at 43 % and above it at 73 %",
-    "stiffening_bridge": "f_g above f₀ = 3014 Hz at 73 % and its log-time rise at 90 %",
-    "damping_dry": "the width of f_g in the first dry state",
-    "damping_film": "the growth of the width with humidity, very broad at 90 %",
-    "damping_exponent": "the width at 90 %: very broad (Q_g ≈ 1)",
+    "stiffening_film": "(fit) f_g rising from ≈ 2.0 kHz (dry) at 43 %, still below f₀",
+    "stiffening_exponent": "(fit) f_g below f₀ at 43 % and above it at 73 % (Fig. `glove_box`)",
+    "stiffening_bridge": "(fit) the ≈ ln t rise of f_g at 90 % and f_g ≈ 2.2 kHz at its start",
+    "damping_dry": "(fit) the width of f_g in the first dry state (and the bar's α there)",
+    "damping_film": "(fit) the width growing with humidity; the bar-like α flat over 43–73 % "
+                    "and several times higher at 90 %",
+    "damping_exponent": "(fit) very broad at 90 % (Q_g ≈ 1.1: a single bar mode, beyond the "
+                        "exceptional point) while narrow at 43 %",
     "screening": "f_g dropping at 90 % (≈ 2.2 kHz in the paper)",
     "solid_initial": "the weak ≈ 4.5 kHz resonance at 43 % and 73 %",
     "solid_gain": "the single sharp f_g ≈ 4.3 kHz after the desiccant",
     "solid_stiffness": "f_g ≈ 4.3 kHz after the desiccant",
-    "solid_damping": "its sharpness (and the bar's small final damping)",
+    "solid_damping": "(fit) its sharpness, Q_g 2.5 × the first dry one (and the bar's small "
+                     "final damping)",
     "tau_min": "the speed of the log-time rise at 90 %",
 }
 #: The parameters that follow from a source rather than a fit.

@@ -98,9 +98,15 @@ def test_bar_like_mode_against_f0(campaign):
 def test_bar_damping(campaign):
     _, s, _ = campaign
     a = {h: s[h]["alpha_bar_like"] for h in s}
-    median = np.median([a[39.0], a[79.0]])
-    # 90 %: "rises enormously" — here 2.5-3.5 times at first, still 1.5-2 times a day later
-    assert a[88.0] > 2.5 * median and min(a[95.0], a[104.0]) > 1.5 * median
+    stage = [a[39.0], a[79.0]]
+    median = np.median(stage)
+    # 43-73 %: "only a small, non-systematic variation" (measured 1.13 apart; ±0.8 % between
+    # noise seeds)
+    assert max(stage) / min(stage) < 1.2
+    # 90 %: "increase enormously" — several times the 43-73 % median at every epoch of the
+    # stage, from the first (the bar cavity at 86 %) to the last (equilibrated); measured
+    # 5.0, 3.29, 3.14 times, the same to ±0.5 % between noise seeds
+    assert min(a[h] for h in (88.0, 95.0, 104.0)) > 3.0 * median
     assert a[124.0] < 0.5 * a[3.0]                               # dried: far below first dry
     # the grains' own damping rises monotonically with humidity
     g = [s[h]["alpha_g"] for h in (3.0, 39.0, 79.0, 104.0)]
