@@ -21,15 +21,26 @@ with a stated margin where it gives an order or a comparison):
   enormously" at 90 % (≥ 3.5 × the 43–73 % median at every epoch from 88 h, the bar cavity
   above 85 %), and after drying "much smaller" than in the first dry state (≤ 0.4 ×).
 
+Why the guess looks as it does: the bar-like mode borrows the grains' damping γ = ω_g/Q_g in
+proportion to its grain content; for an underdamped pair (43–73 %) α grows with γ, while past
+the exceptional point (γ ω₀ ≳ |ω_g² − ω₀²|, one bar mode left, as the paper finds at 90 %) α
+falls as 1/γ and as f_g creeps toward f₀ by log-time stiffening. So the 43–73 % α is kept low
+and flat by a film loss that stays small until the film is thicker than the structured layers
+(a steep η(θ)), and the 90 % α stays high over the whole stage only if the log-time rise of
+f_g is modest (a small `stiffening_bridge`) and Q_g ≈ 1.1, just past the exceptional point.
+
 The first dry f_g ≈ 2.0 kHz (`HumidGranular.DRY_SOUND_SPEED`), the final f_g ≈ 4.3 kHz
 (`solid_stiffness`), the weak 4.5 kHz resonance (`solid_initial`) and the crushing
 (`solid_gain`) are set by their own targets and kept; so are the screening δθ and τ_min
 (whose targets — the drop at 90 % and the log-time rise — the fitted ones also meet).
 
-    OPENBLAS_NUM_THREADS=1 python benchmarks/fit_contact_law.py [--start current]
+    OPENBLAS_NUM_THREADS=1 python benchmarks/fit_contact_law.py [--start current] [--maxfev 200]
 
 prints the start and fitted parameters, each target against its value, the objective and the
-CPU time (about 100 trials of ≈ 1 s).
+CPU time (200 trials of ≈ 4 s CPU). Its run for `PAPER_CONTACTS` (objective 0.05 → 0.0020):
+every target met but f_g(73 %) at 1.028 f₀ (asked 1.04), α(90 %) ≥ 3.47 × the median (asked
+3.5), the 43–73 % α within 1.33 (asked 1.3) and Q_g(final) 2.47 × Q_g(dry) (asked 2.5) — the
+targets pull against each other at the per-cent level.
 """
 
 import argparse
