@@ -46,6 +46,8 @@ MAX_REL_ERR_Q = 0.10
 #: The ensemble's members (method "ensemble"): AAA tolerances in units of the noise (the
 #: nominal fit first), windows (band widened by these factors) and the interleaved half-grids.
 ENSEMBLE_RTOL = (3.0, 1.0, 10.0)
+#: Largest AAA tolerance of the ensemble (relative).
+RTOL_MAX = 0.5
 ENSEMBLE_WINDOWS = (1.5, 2.0, 3.0)
 #: Parametric bootstrap of method "ensemble": refits of the nominal continuation on its own
 #: values plus fresh noise of the estimated level; a mode lost in more than
@@ -272,8 +274,11 @@ def _window_spread(cavity_bar, model, z):
 
 
 def _aaa(w, m, noise, factor=ENSEMBLE_RTOL[0]):
-    """AAA continuation with rtol = `factor` × the relative noise (floored at 1e-6)."""
-    return rational.continuation(w, m, method="aaa", rtol=max(1e-6, factor * noise))
+    """AAA continuation with rtol = `factor` × the relative noise (within [1e-6, 0.5]: a
+    noise estimate of several per cent, as from 20 samples of a structured M̃, must not make
+    the tolerance meaningless)."""
+    return rational.continuation(w, m, method="aaa",
+                                 rtol=min(max(1e-6, factor * noise), RTOL_MAX))
 
 
 def ensemble(w, m, band_w, noise):

@@ -110,6 +110,15 @@ def test_dem_20_points_says_unresolved(dem):
         not u["q_err"] <= loaded_bar.MAX_REL_ERR_Q * u["q"]
 
 
+def test_very_noisy_sparse_samples_give_unresolved_not_an_error(bar):
+    """20 samples at 5 % noise: the noise estimate (several per cent) once made AAA's rtol
+    exceed 1 and raised ValueError into the caller; now the answer is "unresolved"."""
+    f = np.linspace(100.0, 10_000.0, 20)
+    m = _noisy(_oscillators(2 * np.pi * f), 0.05, 1)
+    pred = loaded_bar.predict_modes(bar, f, m, f0_hz=3014.0)
+    assert not pred.modes and pred.unresolved
+
+
 def _oscillators(w):
     """An analytic passive M̃: static mass 0.15 kg, two damped oscillators (e^(−iωt))."""
     w = np.asarray(w, complex)
