@@ -399,6 +399,17 @@ class Simulation:
         self.fire[3] = self.dt
         self.fire[4] = max_step * self.dt
 
+    def stable_step(self, safety=1.0):
+        """`safety` / ω_max of the contact network at its current overlaps (s), ω_max bounded
+        from above by `kernels.max_contact_rate`; inf without contacts."""
+        k = self._kernels()
+        w2 = k.max_contact_rate(self.x, self.r, self.m, self.inv_i, self.off, self.nbr,
+                                self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
+                                self.boff, self.E_star, self.G_star, self.E_star_w,
+                                self.G_star_w, self.material["friction"],
+                                self.wall_material["friction"])
+        return safety / math.sqrt(w2) if w2 > 0 else math.inf
+
     def start_local_damping(self, alpha=0.7):
         """Switch `run` to Cundall's local damping (`kernels.run_steps`); `stop_fire` ends it."""
         self.fire = np.zeros(self._kernels().FIRE_LEN)

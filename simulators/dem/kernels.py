@@ -259,8 +259,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     velocities are mixed towards the forces, v ← (1 − α) v + α |v|/|F| F (translations and
     rotations each with their own norms, those of the previous step), the step grows by
     ``FIRE_INC`` up to ``fire[4]`` after ``FIRE_NMIN`` steps of positive power P = F·v + T·ω,
-    and a step with P ≤ 0 halves the step, backs the positions up by half a step and stops
-    every grain. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
+    and a step with P ≤ 0 halves the step and stops every grain where it is. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
     step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops. With ``fire[0]`` = 2 the steps are
     ordinary ones with Cundall's local damping instead (Cundall 1987; PFC's default α = 0.7 in
     ``fire[1]``): every force and torque component is reduced by α|F| against its velocity.
@@ -635,9 +634,10 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                     dt = min(dt * FIRE_INC, fire[4])
                     alpha *= FIRE_FALPHA
             else:
+                # stop every grain where it is: backing the positions up (FIRE 2.0) would
+                # leave the Mindlin springs advanced by a slip that was undone
                 for i in range(n):
                     for c in range(3):
-                        x[i, c] -= 0.5 * dt * v[i, c]
                         v[i, c] = 0.0
                         w[i, c] = 0.0
                 fire[2] = 0.0
@@ -673,3 +673,53 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
         fire[5] = cv
         fire[6] = cw
     return off, nbr, hist, rebuilds
+
+
+@njit(**_JIT)
+def max_contact_rate(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, boff,
+                     Es, Gs, Esw, Gsw, mu, muw):
+    """An upper bound of ω²_max, the largest squared angular frequency of the contact network
+    at the current overlaps (Gershgorin over each grain's contacts): max_i (2/m_i)
+    Σ_c (k_n + (1 + m_i a²/I_i) k_t), k_n = 2E*√(R*δ), k_t = 8G*√(R*δ) (k_t only with friction).
+    FIRE's largest stable step follows from it (leapfrog: ω dt < 2)."""
+    n = x.shape[0]
+    nw = wtype.shape[0]
+    acc = np.zeros(n)
+    for i in range(n):
+        ri = r[i]
+        for q in range(nw):
+            bq = wbody[q]
+            if wtype[q] == 0:
+                gap = ((x[i, 0] - wpt[q, 0] - boff[bq, 0]) * wnrm[q, 0]
+                       + (x[i, 1] - wpt[q, 1] - boff[bq, 1]) * wnrm[q, 1]
+                       + (x[i, 2] - wpt[q, 2] - boff[bq, 2]) * wnrm[q, 2])
+            else:
+                dx_ = x[i, 0] - wpt[q, 0] - boff[bq, 0]
+                dy_ = x[i, 1] - wpt[q, 1] - boff[bq, 1]
+                gap = wrad[q] - math.sqrt(dx_ * dx_ + dy_ * dy_)
+            delta = ri - gap
+            if delta > 0.0:
+                a = math.sqrt(ri * delta)
+                rot = 1.0 + m[i] * ri * ri * inv_i[i]
+                acc[i] += 2.0 * Esw * a + (8.0 * Gsw * a * rot if muw > 0.0 else 0.0)
+        for s in range(off[i], off[i + 1]):
+            j = nbr[s]
+            d0 = x[j, 0] - x[i, 0]
+            d1 = x[j, 1] - x[i, 1]
+            d2 = x[j, 2] - x[i, 2]
+            rs = ri + r[j]
+            dd = d0 * d0 + d1 * d1 + d2 * d2
+            if dd >= rs * rs:
+                continue
+            delta = rs - math.sqrt(dd)
+            a = math.sqrt(ri * r[j] / rs * delta)
+            kn = 2.0 * Es * a
+            kt = 8.0 * Gs * a if mu > 0.0 else 0.0
+            acc[i] += kn + kt * (1.0 + m[i] * ri * ri * inv_i[i])
+            acc[j] += kn + kt * (1.0 + m[j] * r[j] * r[j] * inv_i[j])
+    best = 0.0
+    for i in range(n):
+        v = 2.0 * acc[i] / m[i]
+        if v > best:
+            best = v
+    return best

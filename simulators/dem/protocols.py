@@ -145,36 +145,46 @@ def settle(sim, scene, *, settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, ma
             "kinetic_energy_ratio": float(last[1]), "unbalanced_force_ratio": float(last[2])}
 
 
-def relax(sim, scene, *, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, ramp_crossings=10,
-          stage_crossings=25, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
+def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=40, stiffen_crossings=1.0,
+          ramp_crossings=10, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
           static_crossings=40, static_tol=0.1 * C.STATIC_FORCE, static_drag=0.0,
           settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, progress=None):
     """Re-equilibrate at the true stiffness and take the packing to rest (`simulators.dem.static`).
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
-    frictional walls that expansion reverses the wall friction or wedges the packing. So: reduce
-    gravity to `low_gravity` × g and make the walls frictionless, stiffen step by step
-    (`stiffen`, the Mindlin springs rescaled so that tangential forces are continuous)
-    settling at each, restore the wall friction (springs from zero), ramp gravity back to g
-    over `ramp_crossings` sound-crossing times with a drag `ramp_drag`/crossing time (the
-    column compresses monotonically, as when it was filled, mobilising the wall friction: the
-    Janssen effect), then minimise with FIRE (a drag of `static_drag`/crossing time) and
-    Newton (`settle_static`, at most `static_crossings` crossing times of FIRE steps per round)
-    to `static_tol` × each grain's weight.
+    frictional walls that expansion reverses the wall friction or wedges the packing. So: make
+    the walls frictionless and, together, lower gravity to `low_gravity` × g and stiffen to the
+    true moduli in `stiffen_steps` geometric steps of `stiffen_crossings` sound-crossing times
+    each (the Mindlin springs rescaled so that tangential forces are continuous). Each step
+    changes the equilibrium overlaps, δ ∝ (g/E)^{2/3}, by ≈ 25 %, so the contact network is
+    kept: a single jump (gravity × 0.05 and E × 10 at once) sets every contact at 200 times
+    the force its load needs, and the packing explodes (a poured 300-grain box went from 4.1
+    to 1.8 contacts per grain, a third of its grains without any). Then restore the wall
+    friction (springs from zero), ramp gravity back to g over `ramp_crossings` crossing times
+    with a drag `ramp_drag`/crossing time (the column compresses monotonically, as when it
+    was filled, mobilising the wall friction: the Janssen effect), and minimise with FIRE (a
+    drag of `static_drag`/crossing time) and Newton (`settle_static`, at most
+    `static_crossings` crossing times of FIRE steps per round) to `static_tol` × each grain's
+    weight.
     """
+    if stiffen_steps < 1 or not 0 < low_gravity <= 1:
+        raise ValueError("relax: need stiffen_steps ≥ 1 and 0 < low_gravity ≤ 1")
     info = []
     g0 = sim.gravity.copy()
     mu_w = sim.wall_material["friction"]
-    sim.gravity = low_gravity * g0
     sim.wall_material["friction"] = 0.0
-    for s in stiffen:
-        if s > sim.stiffness_scale or s == stiffen[-1]:
-            sim.set_stiffness(s)
-            _set_damping(sim, prep_restitution, 1.0 / _crossing_time(sim, scene))
-            info.append(settle(sim, scene, settle_ke=100 * settle_ke,
-                               settle_force=10 * settle_force,
-                               max_time=stage_crossings * _crossing_time(sim, scene),
-                               progress=progress))
+    s0 = sim.stiffness_scale
+    steps = 0
+    for k in range(1, stiffen_steps + 1):
+        u = k / stiffen_steps
+        sim.set_stiffness(s0 ** (1 - u))
+        sim.gravity = g0 * low_gravity**u
+        tc = _crossing_time(sim, scene)
+        _set_damping(sim, prep_restitution, 1.0 / tc)
+        steps += sim.run(_steps(sim, stiffen_crossings * tc), progress=progress)
+    info.append({"stiffen_steps": steps})
+    info.append(settle(sim, scene, settle_ke=100 * settle_ke, settle_force=10 * settle_force,
+                       max_time=10 * _crossing_time(sim, scene), progress=progress))
     sim.wall_material["friction"] = mu_w
     sim.whist[:] = 0.0
     tc = _crossing_time(sim, scene)

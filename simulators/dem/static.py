@@ -225,15 +225,18 @@ def _loads_residual(sim, w):
     return float(max(rf.max(), rt.max()))
 
 
-def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, log=None,
+def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, log=None,
                method="fire", alpha=0.7):
     """Minimise on the running simulation until the largest residual force and torque are
     below `tol` × weight with every grain touching something, or `max_steps`: by Cundall's
-    local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``, steps up to
-    `max_step` dt). Returns (steps, residual, FIRE stops)."""
+    local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``). FIRE's step grows
+    up to `max_step` × dt, or by default (None) up to 1/ω_max of the contact network at its
+    current overlaps (`Simulation.stable_step`, re-evaluated every `chunk` steps): under
+    gravity the Hertz contacts are far softer than the Rayleigh time dt is made for (a
+    300-grain box: 1/ω_max ≈ 20 dt). Returns (steps, residual, FIRE stops)."""
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
     if method == "fire":
-        sim.start_fire(max_step)
+        sim.start_fire(2.0 if max_step is None else max_step)
     elif method == "local":
         sim.start_local_damping(alpha)
     else:
@@ -241,6 +244,9 @@ def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, l
     done = 0
     res = np.inf
     while done < max_steps:
+        if method == "fire" and max_step is None:
+            sim.fire[4] = max(sim.dt, min(sim.stable_step(), 200 * sim.dt))
+            sim.fire[3] = min(sim.fire[3], sim.fire[4])
         done += sim.run(min(chunk, max_steps - done), progress=progress)
         res = _loads_residual(sim, w)
         if log is not None:
@@ -253,7 +259,7 @@ def fire_relax(sim, *, tol, max_steps, max_step=2.0, chunk=500, progress=None, l
 
 
 def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-2,
-                  max_newton=30, rounds=3, max_step=2.0, method="fire", progress=None,
+                  max_newton=30, rounds=3, max_step=None, method="fire", progress=None,
                   verbose=False):
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
