@@ -39,7 +39,7 @@ STATIC_LONELY = 1e-3
 # whether `prepare` and `make_static` raise `NotStaticError` when the criterion is missed (True)
 # or return the packing with its report (``provenance["static"]["static"]`` False): the
 # engine's poured packings do not reach the force criterion yet (README, "Static packings")
-REQUIRE_STATIC = False
+REQUIRE_STATIC = True
 
 # the cup of the paper: 2.54 cm diameter, 3.07 cm deep
 CUP_RADIUS = paper.CAVITY_RADIUS

@@ -145,61 +145,84 @@ def settle(sim, scene, *, settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, ma
             "kinetic_energy_ratio": float(last[1]), "unbalanced_force_ratio": float(last[2])}
 
 
-def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=40, stiffen_crossings=1.0,
-          ramp_crossings=10, ramp_drag=3.0, prep_restitution=0.3, restitution=None,
-          static_crossings=40, static_tol=0.1 * C.STATIC_FORCE, static_drag=0.0,
-          settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, progress=None):
-    """Re-equilibrate at the true stiffness and take the packing to rest (`simulators.dem.static`).
+def _scale_load(sim, gravity, stiffness):
+    """Set gravity and the stiffness scale, moving the static state with them (`relax`).
+
+    Hertz–Mindlin forces are homogeneous: F_n ∝ E δ^{3/2} and F_t = −k_t ξ ∝ E δ^{1/2} ξ, so a
+    packing at rest under g at moduli E is at rest under g' at E' with every overlap δ and
+    every Mindlin spring ξ scaled by s = ((g'/g)/(E'/E))^{2/3}. The springs are set to s ξ
+    here; the overlaps follow as the grains settle. Without it the tangential forces fall as
+    √δ while the normal ones follow the load (at g × 0.05 the ratio F_t/F_n grows 7-fold and
+    the contacts slide)."""
+    g_old = float(np.linalg.norm(sim.gravity))
+    g_new = float(np.linalg.norm(gravity))
+    e_old = sim.stiffness_scale
+    sim.set_stiffness(stiffness)                 # ξ × e_old/e_new: F_t continuous at fixed δ
+    s = ((g_new / g_old) / (stiffness / e_old)) ** (2 / 3) if g_old > 0 else 1.0
+    f = s * stiffness / e_old
+    sim.hist *= f
+    sim.whist *= f
+    sim.gravity = np.asarray(gravity, float).copy()
+
+
+def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step_tol=1e-2,
+          step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
+          static_rounds=4, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
+    """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
-    frictional walls that expansion reverses the wall friction or wedges the packing. So: make
-    the walls frictionless and, together, lower gravity to `low_gravity` × g and stiffen to the
-    true moduli in `stiffen_steps` geometric steps of `stiffen_crossings` sound-crossing times
-    each (the Mindlin springs rescaled so that tangential forces are continuous). Each step
-    changes the equilibrium overlaps, δ ∝ (g/E)^{2/3}, by ≈ 25 %, so the contact network is
-    kept: a single jump (gravity × 0.05 and E × 10 at once) sets every contact at 200 times
-    the force its load needs, and the packing explodes (a poured 300-grain box went from 4.1
-    to 1.8 contacts per grain, a third of its grains without any). Then restore the wall
-    friction (springs from zero), ramp gravity back to g over `ramp_crossings` crossing times
-    with a drag `ramp_drag`/crossing time (the column compresses monotonically, as when it
-    was filled, mobilising the wall friction: the Janssen effect), and minimise with FIRE (a
-    drag of `static_drag`/crossing time) and Newton (`settle_static`, at most
-    `static_crossings` crossing times of FIRE steps per round) to `static_tol` × each grain's
-    weight.
+    frictional walls that expansion reverses the wall friction or wedges the packing. And a
+    packing near jamming is far easier to bring to rest soft than stiff (its slowest modes are
+    ∝ √(δ/d) times its fastest): a 300-grain box poured at moduli × 1e-3 is static to 1e-3 of
+    a weight after 25 k steps, the same packing stiffened in one go needed 340 k. So:
+
+    1. minimise at the soft moduli (`settle_static`, `method`) to `soft_tol` × the weight;
+    2. make the walls frictionless and, together, lower gravity to `low_gravity` × g and
+       stiffen to the true moduli in `stiffen_steps` geometric steps, the Mindlin springs
+       scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
+       weight (at most `step_crossings` sound-crossing times' worth of steps);
+    3. restore the wall friction (springs from zero) and raise gravity back to g in
+       `ramp_steps` steps, minimised likewise: the column compresses monotonically, as when
+       it was filled, mobilising the wall friction (the Janssen effect);
+    4. minimise to `static_tol` × each grain's weight (`settle_static`: at most
+       `static_rounds` rounds of `static_crossings` crossing times' worth of steps, then
+       Newton).
+
+    A single jump instead (gravity × 0.05 and E × 10 at once) set every contact at 200 times
+    the force its load needs: the packing exploded (a poured 300-grain box went from 4.1 to
+    1.8 contacts per grain, a third of its grains without any) and took 10⁵–10⁶ steps to
+    collapse again at the true stiffness.
     """
-    if stiffen_steps < 1 or not 0 < low_gravity <= 1:
-        raise ValueError("relax: need stiffen_steps ≥ 1 and 0 < low_gravity ≤ 1")
+    if stiffen_steps < 1 or ramp_steps < 1 or not 0 < low_gravity <= 1:
+        raise ValueError("relax: need stiffen_steps ≥ 1, ramp_steps ≥ 1 and 0 < low_gravity ≤ 1")
+    e = scene.damping.get("restitution", C.RESTITUTION) if restitution is None else restitution
+    _set_damping(sim, e, 0.0)
     info = []
+
+    def minimise(tol, crossings, rounds=1):
+        return settle_static(sim, tol=tol, newton_start=max(tol, 1e-3), rounds=rounds, method=method,
+                             max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
+                             progress=progress)
+
+    info.append({"soft": minimise(soft_tol, static_crossings)})
     g0 = sim.gravity.copy()
     mu_w = sim.wall_material["friction"]
     sim.wall_material["friction"] = 0.0
+    sim.whist[:] = 0.0
     s0 = sim.stiffness_scale
     steps = 0
     for k in range(1, stiffen_steps + 1):
         u = k / stiffen_steps
-        sim.set_stiffness(s0 ** (1 - u))
-        sim.gravity = g0 * low_gravity**u
-        tc = _crossing_time(sim, scene)
-        _set_damping(sim, prep_restitution, 1.0 / tc)
-        steps += sim.run(_steps(sim, stiffen_crossings * tc), progress=progress)
-    info.append({"stiffen_steps": steps})
-    info.append(settle(sim, scene, settle_ke=100 * settle_ke, settle_force=10 * settle_force,
-                       max_time=10 * _crossing_time(sim, scene), progress=progress))
+        _scale_load(sim, g0 * low_gravity**u, s0 ** (1 - u))
+        steps += minimise(step_tol, step_crossings)["steps"]
     sim.wall_material["friction"] = mu_w
     sim.whist[:] = 0.0
-    tc = _crossing_time(sim, scene)
-    _set_damping(sim, prep_restitution, ramp_drag / tc)
-    nramp = 50
-    ns = _steps(sim, ramp_crossings * tc / nramp)
-    for k in range(1, nramp + 1):
-        sim.gravity = g0 * (low_gravity + (1 - low_gravity) * k / nramp)
-        sim.run(ns, progress=progress)
-    info.append({"ramp_steps": nramp * ns})
+    for k in range(1, ramp_steps + 1):
+        _scale_load(sim, g0 * low_gravity ** (1 - k / ramp_steps), 1.0)
+        steps += minimise(step_tol, step_crossings)["steps"]
+    info.append({"stiffen_and_ramp_steps": steps})
     sim.gravity = g0.copy()
-    e = scene.damping.get("restitution", C.RESTITUTION) if restitution is None else restitution
-    _set_damping(sim, e, static_drag / tc)
-    info.append(settle_static(sim, tol=static_tol, max_steps=_steps(sim, static_crossings * tc),
-                              progress=progress))
+    info.append(minimise(static_tol, static_crossings, static_rounds))
     return info
 
 

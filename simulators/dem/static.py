@@ -46,7 +46,7 @@ from simulators.dem import config as C
 from simulators.dem.engine import Simulation
 from simulators.dem.response import LinearResponse, ResponseParams, _single_thread_blas
 
-__all__ = ["NotStaticError", "static_report", "make_static", "settle_static"]
+__all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
 
 class NotStaticError(RuntimeError):
@@ -146,12 +146,66 @@ def _touching(sim):
     return pk, cnt > 0
 
 
+def _load_coupling(pk):
+    """−∂(F, T/r)/∂(u, rθ) of the engine's tangential forces through their normal load.
+
+    The engine's Mindlin force is −k_t ξ with k_t = 8G*√(R*δ) and ξ held: a change of the
+    overlap changes it by F_t Δδ/(2δ) (LAMMPS ``mindlin``). The linear response's K⁰ leaves
+    this out (its springs are those of the oscillation about the static state); for Newton on
+    the engine's force law it is of the order of k_n wherever |F_t| ~ F_n, and without it the
+    Newton step misses by several times the residual it cancels. Pair c (i → j, F_t on j):
+    Δδ = −n·(u_j − u_i), ΔF_j = −ΔF_i = g Δδ, ΔT_{i,j} = −a_{i,j} n × g Δδ, g = F_t/(2δ);
+    a wall contact likewise with Δδ = −n·u_p. Returns a 6n × 6n sparse matrix."""
+    n = pk.n_particles
+    r = pk.radii
+    rows, cols, vals = [], [], []
+
+    def add(grain_rows, coef_rows, grain_cols, sign_cols, normals):
+        # entries d(load of grain_rows)/d(u of grain_cols) = coef_rows ⊗ (sign_cols · (−n))
+        for a in range(6):
+            for b in range(3):
+                rows.append(6 * grain_rows + a)
+                cols.append(6 * grain_cols + b)
+                vals.append(-coef_rows[:, a] * sign_cols * (-normals[:, b]))
+
+    pc = pk.contacts
+    if len(pc):
+        i, j = pc.pairs[:, 0], pc.pairs[:, 1]
+        g = pc.tangential_force / (2 * pc.overlaps)[:, None]
+        h = np.cross(pc.normals, g)
+        on_j = np.concatenate([g, -(r[j] - 0.5 * pc.overlaps)[:, None] * h / r[j][:, None]], 1)
+        on_i = np.concatenate([-g, -(r[i] - 0.5 * pc.overlaps)[:, None] * h / r[i][:, None]], 1)
+        one = np.ones(len(pc))
+        for gr, coef in ((j, on_j), (i, on_i)):
+            add(gr, coef, j, one, pc.normals)      # Δδ = −n·u_j + n·u_i
+            add(gr, coef, i, -one, pc.normals)
+    wc = pk.wall_contacts
+    if len(wc):
+        p = wc.particle
+        g = wc.tangential_force / (2 * wc.overlaps)[:, None]
+        h = np.cross(wc.normals, g)
+        coef = np.concatenate([g, -(r[p] - 0.5 * wc.overlaps)[:, None] * h / r[p][:, None]], 1)
+        add(p, coef, p, np.ones(len(wc)), wc.normals)
+    if not rows:
+        return sp.csr_matrix((6 * n, 6 * n))
+    return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                         shape=(6 * n, 6 * n))
+
+
+def tangent_stiffness(pk):
+    """−∂(F, T/r)/∂(u, rθ) of the engine's static forces at the packing `pk`: the linear
+    response's K⁰ + K_geo plus `_load_coupling`, over its active DOFs. Returns (K, response)."""
+    lr = LinearResponse(pk, ResponseParams(damping="none", air=False, geometric=True))
+    K = lr.K0 + lr.Kg if lr.Kg is not None else lr.K0
+    return K + _load_coupling(pk).tocsr()[lr.active][:, lr.active], lr
+
+
 class _Tangent:
-    """Factorised (K⁰ + K_geo + λ k̄ I) of the packing `pk` (the simulation's grain order)."""
+    """Factorised (K + λ k̄ I) of the packing `pk` (the simulation's grain order), K from
+    `tangent_stiffness`."""
 
     def __init__(self, pk, lam):
-        lr = LinearResponse(pk, ResponseParams(damping="none", air=False, geometric=True))
-        K = lr.K0 + lr.Kg if lr.Kg is not None else lr.K0
+        K, lr = tangent_stiffness(pk)
         d = K.diagonal()
         self.kbar = float(np.median(d[d > 0])) if np.any(d > 0) else 1.0
         perm = lr._ordering()
@@ -196,19 +250,23 @@ def _newton(sim, tol, max_iter, info, verbose=False):
             info["factorisations"] += 1
         du, dth = tangent.step(F, T, sim.r)
         state = _save(sim)
-        F2, T2 = sim.displace(du, dth)
-        pk2, touch2 = _touching(sim)
-        res2 = _residual(sim, F2, T2, touch2)
-        if verbose:
-            print(f"  newton {it}: residual {res:.3e} -> {res2:.3e} (λ {lam:.0e})")
-        if res2 < res and not np.any(touch & ~touch2):
+        for frac in (1.0, 0.5, 0.25):    # backtracking: Hertz is stiffening at the scale δ
+            F2, T2 = sim.displace(frac * du, frac * dth)
+            pk2, touch2 = _touching(sim)
+            res2 = _residual(sim, F2, T2, touch2)
+            ok = res2 < res and not np.any(touch & ~touch2)
+            if verbose:
+                print(f"  newton {it}: residual {res:.3e} -> {res2:.3e} (λ {lam:.0e}, step {frac:g})")
+            if ok:
+                break
+            _restore(sim, state)
+        if ok:
             slow = res2 > 0.5 * res
             F, T, pk, touch, res = F2, T2, pk2, touch2, res2
             if slow:
                 tangent = None           # rebuild K at the new state
                 lam = max(lam / 10, 1e-9)
         else:
-            _restore(sim, state)
             sim.static_forces()          # the restored springs' forces (and velocities zero)
             lam *= 100
             tangent = None
@@ -243,10 +301,15 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
         raise ValueError(f"`method` must be 'local' or 'fire', got {method!r}")
     done = 0
     res = np.inf
+    dt0 = sim.dt
     while done < max_steps:
-        if method == "fire" and max_step is None:
-            sim.fire[4] = max(sim.dt, min(sim.stable_step(), 200 * sim.dt))
-            sim.fire[3] = min(sim.fire[3], sim.fire[4])
+        if max_step is None:
+            big = max(dt0, min(sim.stable_step(), 200 * dt0))
+            if method == "fire":
+                sim.fire[4] = big
+                sim.fire[3] = min(sim.fire[3], big)
+            else:
+                sim.dt = big
         done += sim.run(min(chunk, max_steps - done), progress=progress)
         res = _loads_residual(sim, w)
         if log is not None:
@@ -255,17 +318,19 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             break
     stops = int(sim.fire[7])
     sim.stop_fire()
+    sim.dt = dt0
     return done, res, stops
 
 
-def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-2,
-                  max_newton=30, rounds=3, max_step=None, method="fire", progress=None,
+def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-3,
+                  max_newton=20, rounds=4, max_step=None, method="fire", progress=None,
                   verbose=False):
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
-    Local damping or FIRE (`method`, rolling resistance off) until the residual is below `tol`
-    × weight, or Newton from where that stalls once below `newton_start` (module docstring);
-    at most `rounds` rounds.
+    Rounds (at most `rounds`) of local damping or FIRE (`method`, rolling resistance off, at
+    most `max_steps` steps) until the residual is below `newton_start` × weight with every
+    grain touching something, then Newton (module docstring) to `tol`; if Newton stalls, the
+    next round's FIRE aims 10 × lower than where it stopped.
     Returns the log: steps, FIRE stops, Newton iterations and factorisations, the residual
     reached, seconds.
     """
@@ -277,9 +342,10 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
     rolling = (sim.material.get("rolling_friction"), sim.wall_material.get("rolling_friction"))
     sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
     res = np.inf
+    aim = max(tol, newton_start)
     for _ in range(rounds):
         info["rounds"] += 1
-        steps, res, stops = fire_relax(sim, tol=tol, max_steps=max_steps, max_step=max_step,
+        steps, res, stops = fire_relax(sim, tol=aim, max_steps=max_steps, max_step=max_step,
                                        method=method, progress=progress)
         info["steps"] += steps
         info["fire_stops"] += stops
@@ -294,6 +360,7 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
             res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
             if res <= tol and touch.all():
                 break
+            aim = max(tol, min(res, aim) / 10)
     for mat, val in zip((sim.material, sim.wall_material), rolling, strict=True):
         if val is None:
             mat.pop("rolling_friction", None)

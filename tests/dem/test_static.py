@@ -13,8 +13,15 @@ import pytest
 
 from simulators.dem.detect import box_walls
 from simulators.dem.engine import Simulation
+from simulators.dem.protocols import _scale_load
 from simulators.dem.response import linear_response
-from simulators.dem.static import NotStaticError, make_static, static_report
+from simulators.dem.static import (
+    NotStaticError,
+    _load_coupling,
+    make_static,
+    static_report,
+    tangent_stiffness,
+)
 
 E, NU, RHO, R = 4.11e9, 0.28, 19300.0, 1e-3
 WALL = {"young": 7e9, "poisson": 0.33, "friction": 0.5}
@@ -80,3 +87,64 @@ def test_displace_advances_the_mindlin_spring_by_the_slip():
     assert F[0, 2] == pytest.approx(0.0, abs=1e-9 * M * 9.81)
     # its torque about the centre, applied r − δ/2 below it: (−a ẑ) × (−k_t s x̂) = a k_t s ŷ
     assert T[0, 1] == pytest.approx((R - DELTA / 2) * kt * s, rel=1e-6)
+
+
+def test_tangent_carries_the_load_coupling_of_the_mindlin_force():
+    """A grain on the floor whose Mindlin spring ξ carries F_t = −k_t ξ, pressed down by
+    1e-3 δ: k_t = 8G*√(rδ) grows by ½ 1e-3, so F_t by F_t/(2δ) × 1e-3 δ (by hand). The engine
+    (`Simulation.displace`) and Newton's tangent (`tangent_stiffness`, −K Δq) both give it;
+    the linear response's K⁰ alone has no coupling of a vertical move to a horizontal force."""
+    pk = _floor_grains([R - DELTA])
+    sim = Simulation.from_packing(pk)
+    sim.whist[0, sim.walls.index(next(w for w in sim.walls if w["name"] == "bottom"))] = \
+        (1e-2 * DELTA, 0.0, 0.0)
+    F0, T0 = sim.static_forces()
+    inner = sim.to_packing(original_order=False)
+    K, lr = tangent_stiffness(inner)
+    dz = -1e-3 * DELTA
+    F1, _ = sim.displace(np.array([[0.0, 0.0, dz]]), np.zeros((1, 3)))
+    by_hand = F0[0, 0] * 0.5e-3
+    assert F1[0, 0] - F0[0, 0] == pytest.approx(by_hand, rel=2e-3)   # √(1 + ε) − 1 = ε/2 − ε²/8
+    dq = np.zeros(6)
+    dq[2] = dz
+    predicted = -(K @ dq[lr.active])
+    x_row = list(lr.active).index(0)
+    assert predicted[x_row] == pytest.approx(by_hand, rel=1e-9)
+    C = _load_coupling(inner).tocsr()[lr.active][:, lr.active]
+    assert abs(-((K - C) @ dq[lr.active])[x_row]) < 1e-9 * abs(by_hand)
+
+
+def test_stable_step_bounds_the_contact_frequencies():
+    """A grain resting on the floor: normal ω² = k_n/m, k_n = 2E*√(rδ); tangential with
+    rolling ω² = k_t (1/m + r²/I) = 3.5 k_t/m, k_t = 8G*√(rδ). The step is at most 1/ω_max
+    and, the bound being twice the largest row sum, not below 0.5/ω_max."""
+    pk = _floor_grains([R - DELTA])
+    sim = Simulation.from_packing(pk)
+    G = E / (2 * (1 + NU))
+    G_w = WALL["young"] / (2 * (1 + WALL["poisson"]))
+    G_star = 1 / ((2 - NU) / G + (2 - WALL["poisson"]) / G_w)
+    a = math.sqrt(R * DELTA)
+    w_max = math.sqrt(max(2 * E_W * a, 3.5 * 8 * G_star * a) / M)
+    dt = sim.stable_step()
+    assert 0.5 / w_max <= dt <= 1.0 / w_max
+
+
+def test_scaled_load_keeps_the_grain_at_rest():
+    """Hertz–Mindlin is homogeneous (`protocols._scale_load`): a grain at rest on the floor
+    under g at E, its Mindlin spring carrying F_t, is at rest under 0.05 g at 10 E once its
+    overlap and spring are both scaled by s = (0.05/10)^(2/3): F_n = 0.05 m g, F_t × 0.05."""
+    pk = _floor_grains([R - DELTA])
+    sim = Simulation.from_packing(pk)
+    q = sim.walls.index(next(w for w in sim.walls if w["name"] == "bottom"))
+    xi = 1e-2 * DELTA
+    sim.whist[0, q] = (xi, 0.0, 0.0)
+    F0, _ = sim.static_forces()
+    _scale_load(sim, 0.05 * sim.gravity, 10.0)
+    s = (0.05 / 10) ** (2 / 3)
+    sim.x[0, 2] = R - s * DELTA
+    F1, _ = sim.static_forces()
+    fn0 = F0[0, 2] + M * 9.81                      # the floor's normal force before
+    assert fn0 == pytest.approx(M * 9.81, rel=1e-9)
+    assert F1[0, 2] + 0.05 * M * 9.81 == pytest.approx(0.05 * fn0, rel=1e-9)
+    assert F1[0, 0] == pytest.approx(0.05 * F0[0, 0], rel=1e-9)
+    assert abs(F0[0, 0]) > 1e-3 * M * 9.81
