@@ -37,8 +37,7 @@ STATIC_FORCE = 1e-4
 STATIC_KINETIC = 1e-10
 STATIC_LONELY = 1e-3
 # whether `prepare` and `make_static` raise `NotStaticError` when the criterion is missed (True)
-# or return the packing with its report (``provenance["static"]["static"]`` False): the
-# engine's poured packings do not reach the force criterion yet (README, "Static packings")
+# or return the packing with its report (``provenance["static"]["static"]`` False)
 REQUIRE_STATIC = True
 
 # the cup of the paper: 2.54 cm diameter, 3.07 cm deep

@@ -12,11 +12,10 @@ at 0.25 Hz); a DEM step is ≈ 0.1 µs. Every protocol therefore runs at a softe
 in simulation seconds, a few cycles per step instead of hundreds, and the drive frequency
 scaled by soft^{1/3} (the packing's resonances scale so at a fixed stress) so that the
 drive-to-resonance ratio of the real cup is kept; accelerations and stresses are the paper's.
-The final state is always re-equilibrated at the true stiffness (`relax`, which also rebuilds
-the wall friction that stiffening destroys) until static — the kinetic energy below
-``settle_ke`` × Σ m g d and the largest unbalanced force below ``settle_force`` × the mean
-contact force — or until the stage's time limit (in sound-crossing times of the fill); the
-packing's provenance log records, per stage, the steps taken and whether the criteria were met.
+The final state is always taken to rest at the true stiffness (`relax`: minimised soft,
+stiffened quasi-statically, then FIRE-type minimisation and Newton) until it meets the static
+criterion of `simulators.dem.static` (recorded as ``provenance["static"]``); `prepare`
+raises `NotStaticError` naming the number that missed otherwise.
 
 The engine interface: any object with ``name`` and ``prepare(scene, protocol, **schedule)
 -> Packing`` (`Engine`); the default is this module's numba engine (`NumbaEngine`). An
@@ -42,7 +41,7 @@ from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-2"  # 2: packings taken to the static criterion
+ENGINE_VERSION = "numba-3"  # 2: taken to the static criterion; 3: quasi-static relax, raises
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
@@ -167,7 +166,7 @@ def _scale_load(sim, gravity, stiffness):
 
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step_tol=1e-2,
           step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
-          static_rounds=4, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
+          static_rounds=10, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against

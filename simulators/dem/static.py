@@ -16,20 +16,25 @@ the air (M̃ loses its mass at 1 Hz), and at an imbalance the floppy modes of th
 network couple to the vertical drive; at a static state Σ m g·φ = 0 for every floppy mode φ
 (virtual work), so M̃(ω → 0) = M₀ (paper Eq. `zero`).
 
-`make_static` takes a nearly settled packing at its true stiffness to the criterion:
+`make_static` takes a nearly settled packing at its true stiffness to the criterion
+(`settle_static`, rolling resistance off: in the engine it is a damper, not a static torque):
 
-1. a damped engine run (contact damping, a global drag of one per sound-crossing time) until
-   every grain touches something and the imbalance is below ``newton_start`` of the weight;
-2. Newton's method on the engine's own force law: the tangent stiffness K⁰ + K_geo of the
-   linearised packing (`simulators.dem.response.LinearResponse`: Hertz normal, Mindlin
-   tangential, rotations, geometric stiffness of the normal forces) gives the displacement
-   and rotation that cancel the residual forces and torques, K Δq = R; the move is applied by
-   the engine itself (`Simulation.displace`: positions moved, Mindlin springs advanced by the
-   contact points' tangential displacement and capped at Coulomb, exactly as in a time step),
-   so friction and its history stay the engine's. Levenberg–Marquardt damping (K + λ k̄ I) and
-   a step accepted only when the largest residual falls; the factorisation is reused while
-   the residual falls by ≥ ½ per step (chord method), else K is rebuilt;
-3. if a move left a grain without contacts, back to 1 (at most ``rounds`` times).
+1. a minimiser on the engine itself: FIRE (Bitzek 2006; `make_static`'s default) or Cundall's
+   local damping (`relax`'s),
+   at a step adapted to the contact network, 1/ω_max by `Simulation.stable_step` (under
+   gravity the Hertz contacts are far softer than the Rayleigh time the engine's dt is made
+   for: ≈ 10–20 dt), until the imbalance is below ``newton_start`` of the weight and every
+   grain touches something;
+2. Newton's method on the engine's own force law: the tangent `tangent_stiffness` — the
+   linearised packing's K⁰ + K_geo (`simulators.dem.response.LinearResponse`: Hertz normal,
+   Mindlin tangential, rotations, geometric stiffness of the normal forces) plus the load
+   coupling of the Mindlin force (`_load_coupling`) — gives the displacement and rotation that
+   cancel the residual forces and torques, K Δq = R; the move is applied by the engine itself
+   (`Simulation.displace`: positions moved, Mindlin springs advanced by the contact points'
+   tangential displacement and capped at Coulomb, exactly as in a time step), so friction
+   and its history stay the engine's. Levenberg–Marquardt damping (K + λ k̄ I), steps
+   backtracked (1, ½, ¼) and accepted only when the largest residual falls;
+3. if Newton stalls, back to 1 aiming 10 × lower (at most ``rounds`` rounds).
 
 It raises `NotStaticError` naming the number that missed.
 """

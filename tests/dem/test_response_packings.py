@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from committed import committed_packing
 
+from simulators.dem import cup_scene, prepare
 from simulators.dem.response import linear_response
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -78,24 +79,27 @@ def _static_limit(name):
 
 
 @pytest.mark.parametrize("name", ["box300_mu05", "box300_mu0", "cup500"])
-def test_static_limit_prepared(name):
-    """Every grain touches something and M̃(2π·1 Hz) is close to M₀: grains without contact
-    follow the cup only through the air, an imbalance couples floppy modes to the drive.
-    Before FIRE: −0.49 % on a poured 1 500-grain cup, −18 % on a 600-grain frictionless box.
-    The packings still creep (README, "Static packings"), so the bound is the 2 % this guards,
-    not the 1e-3 aimed at (`test_static_criterion_and_limit_1e3`); measured in
-    tests/data/make_packings.py's output and the README."""
-    pk, st, m1 = _static_limit(name)
-    assert st["lonely_fraction"] < 1e-2      # cup500: one grain, caged at the wall (2e-3)
-    assert abs(m1 - pk.total_mass) < 2e-2 * pk.total_mass
-
-
-@pytest.mark.xfail(strict=True, reason="issue 12 item 1 not met: the packings still creep "
-                   "(force criterion missed by 0.4-8 weights), M̃(1 Hz) is 0.5-2 % short of M₀")
-@pytest.mark.parametrize("name", ["box300_mu05", "box300_mu0", "cup500"])
 def test_static_criterion_and_limit_1e3(name):
-    """The target: static by the criterion and M̃(2π·1 Hz) = M₀ within 1e-3."""
+    """Static by the criterion (`simulators.dem.static`: force and torque ≤ 1e-4 of a weight,
+    every grain touching something) and M̃(2π·1 Hz) = M₀ within 1e-3 (Eq. `zero`): grains
+    without contact follow the cup only through the air, an imbalance couples floppy modes to
+    the drive. Before (not static): −0.49 % on a poured 1 500-grain cup, −18 % on a 600-grain
+    frictionless box. Measured on these: |M̃/M₀ − 1| ≤ 1e-7 (tests/data/make_packings.py)."""
     pk, st, m1 = _static_limit(name)
+    assert st["static"] and st["lonely_fraction"] < 1e-3
+    assert abs(m1 - pk.total_mass) < 1e-3 * pk.total_mass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n", [1500, 5000])
+def test_poured_cups_static_limit(n):
+    """Issue 12's scenes: poured cups of 1 500 and 5 000 grains (μ = 0.5) are static and
+    M̃(2π·1 Hz) = M₀ within 1e-3."""
+    pk = prepare(cup_scene(n, friction=0.5, seed=3), cache=False)
+    st = pk.provenance["static"]
+    m1 = linear_response(pk).direct([2 * np.pi * 1.0])["total"][0]
+    print(f"\ncup {n}: M(1 Hz)/M0 - 1 = {m1.real / pk.total_mass - 1:+.2e}, force "
+          f"{st['force']:.2e}, {pk.provenance['steps']} steps, {pk.provenance['elapsed_s']:.0f} s")
     assert st["static"]
     assert abs(m1 - pk.total_mass) < 1e-3 * pk.total_mass
 
