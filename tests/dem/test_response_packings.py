@@ -125,8 +125,8 @@ def test_lammps_5k_rom_against_direct():
 
 def test_rom_against_direct_on_committed_box(box05):
     """The fast guard of the slow 5 000-grain check above: the reduced model asked for 1e-8
-    matches direct sparse solves through the band on the committed 300-grain box (3.9e-10
-    measured; the bound is 10× that)."""
+    matches direct sparse solves through the band on the committed 300-grain box (1.3e-13
+    measured on the static packing, 3.8e-11 on its creeping predecessor; the bound is 10×)."""
     sysm = linear_response(box05)
     f = np.geomspace(1000, 8000, 60)
     rom = sysm.rom(2 * np.pi * f, tol=1e-8, moments=10)
@@ -134,7 +134,7 @@ def test_rom_against_direct_on_committed_box(box05):
     ref = sysm.direct(pts)["total"]
     err = np.abs(rom.evaluate(pts)["total"] - ref) / np.abs(ref)
     print(f"\nbox300: ROM {len(rom.shifts)} shifts, basis {rom.size}, error {err.max():.2e}")
-    assert err.max() < 4e-9
+    assert err.max() < 1.5e-12
 
 
 def test_default_cup_resonance_low_khz():
