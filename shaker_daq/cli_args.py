@@ -25,11 +25,11 @@ class UsageError(Exception):
     """Bad input from the user: printed with what to fix, exit code 2."""
 
 
-def _rig_options(p):
+def _rig_options(p, scenes=SCENES, scene_help="virtual rig scene: what the cup and the bar's "
+                "cavity hold"):
     g = p.add_argument_group("rig (virtual by default; give both VISA addresses, or a "
                              "station file, for real instruments)")
-    g.add_argument("--scene", choices=SCENES, default="granular",
-                   help="virtual rig scene: what the cup and the bar's cavity hold")
+    g.add_argument("--scene", choices=scenes, default="granular", help=scene_help)
     g.add_argument("--seed", type=int, default=0, help="virtual rig noise seed")
     g.add_argument("--generator", metavar="ADDR", help="VISA address of the signal generator")
     g.add_argument("--scope", metavar="ADDR",
@@ -140,21 +140,42 @@ def build_parser():
 
     p = sub.add_parser("campaign", help="the glove-box campaign (§sec:granmdehum): cup sweep, "
                                         "bar scan, ring-down and prediction at each epoch")
-    p.add_argument("--scene", choices=("granular",), default="granular",
-                   help="virtual rig in the glove box (the continuum granular column)")
-    p.add_argument("--seed", type=int, default=0)
+    _rig_options(p, scenes=("granular",),
+                 scene_help="virtual rig in the glove box (the continuum granular column)")
     p.add_argument("--schedule", default="paper",
                    help="'paper' (dry, 43 %%, 73 %%, 90 %%, desiccant over 125 h) or a TOML "
                         "file: schedule = [[hour, source], ...], epochs = [hours]")
-    p.add_argument("--generator", default=None, help="VISA address (real rig)")
-    p.add_argument("--acquisition", default=None, help="VISA address (real rig)")
     p.add_argument("--dmm-humidity", default=None, help="VISA address of the DMM on the "
-                   "transmitter's humidity output (real rig)")
+                   "transmitter's humidity output (real rig; default the station file's)")
     p.add_argument("--dmm-temperature", default=None, help="... on its temperature output")
-    p.add_argument("--visa-library", default="", help="pyvisa library (real rig)")
     p.add_argument("--out", required=True, help="the campaign's NeXus file")
     p.add_argument("--figures", metavar="DIR", default=None,
                    help="write glove_box.png, Mvstime.png, decay_rate.png there")
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
+                   help="TOML file of flag values")
+
+    p = sub.add_parser("ensemble", help="DEM packings scenes × protocols × seeds on Dask: "
+                                        "f_g and M̃ of each filling, one NeXus file")
+    p.add_argument("--kind", choices=("cup", "box"), default="cup", help="scene kind")
+    p.add_argument("--grains", type=int, nargs="+", required=True, metavar="N",
+                   help="grains per filling (one scene per value, crossed with the others)")
+    p.add_argument("--fill-height", type=float, nargs="+", default=None, metavar="M",
+                   help="fill depth(s), m (cup; default the paper's 3.07 cm)")
+    p.add_argument("--cup-radius", type=float, nargs="+", default=None, metavar="M",
+                   help="cup radius(es), m (default the paper's 1.27 cm)")
+    p.add_argument("--friction", type=float, default=0.5, help="grain friction coefficient")
+    p.add_argument("--protocols", nargs="+", default=["pour"],
+                   choices=("pour", "tap", "vibrate", "compact", "pressure"))
+    p.add_argument("--seeds", type=int, default=5, help="fillings per scene and protocol")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="a running Dask scheduler (tcp://host:8786); default a LocalCluster")
+    p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
+    p.add_argument("--fmin", type=float, default=50.0, help="M̃ grid start, Hz")
+    p.add_argument("--fmax", type=float, default=10_000.0, help="M̃ grid stop, Hz")
+    p.add_argument("--points", type=int, default=240, help="M̃ grid points (log-spaced)")
+    p.add_argument("--out", required=True, help="the ensemble's NeXus file")
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,
