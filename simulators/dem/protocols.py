@@ -594,7 +594,7 @@ def prepare(scene, protocol="pour", *, engine=None, mpi_ranks=None, cache=True, 
     cache : True (default cache dir), False, or a directory
     progress : True for a tqdm bar, a tqdm-like object, or a callable ``f(done, total)``
     **schedule : protocol parameters, by name (``taps=4``) or prefixed with the stage
-        (``tap_soft=1e-2``, ``relax_settle_force=1e-4``)
+        (``tap_soft=1e-2``, ``relax_static_rounds=20``)
 
     Returns
     -------

@@ -30,10 +30,9 @@ def smooth():
     return _prepared(0.0)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 12 item 1 not met: the packing relax hands over "
-                   "is at rest but not balanced (0.5 weights), so it still accelerates and the "
-                   "walls carry 99.7 %, not 99.9 %, of its weight over the next 20 000 steps")
 def test_settled_column_wall_forces_equal_the_weight(rough):
+    """The packing `relax` hands over is static (`simulators.dem.static`): over the next
+    20 000 steps the walls carry its weight to 1e-3, and its elastic forces balance it."""
     scene, sim = rough
     W = float(np.sum(sim.m) * 9.81)
     sim.reset_wall_average()
