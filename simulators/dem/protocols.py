@@ -166,7 +166,7 @@ def _scale_load(sim, gravity, stiffness):
 
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step_tol=1e-2,
           step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
-          static_rounds=10, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
+          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
