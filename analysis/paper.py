@@ -10,7 +10,7 @@ import math
 __all__ = [
     "CAVITY_RADIUS", "CAVITY_DEPTH", "CAVITY", "TUNGSTEN_DENSITY", "TUNGSTEN_GRAIN_MASS",
     "TUNGSTEN_GRAIN_MASS_SPREAD", "BAR", "BAR_F0_HZ", "BAR_Q0", "TIMOSHENKO_K",
-    "BAR_NO_CAVITY", "MISSING_MASS", "TEMPERATURE_C",
+    "BAR_NO_CAVITY", "MISSING_MASS", "TEMPERATURE_C", "DRY_F_G_HZ",
 ]
 
 #: The cup's (and the bar's) cavity, §`sec:expproc`: diameter 2.54 cm, height 3.07 cm.
@@ -41,3 +41,6 @@ MISSING_MASS = BAR["density"] * math.pi * CAVITY_RADIUS**2 * CAVITY_DEPTH
 
 #: Temperature of the glove-box campaign (§`sec:granmdehum`), °C.
 TEMPERATURE_C = 26.5
+#: f_g, the main resonance of M̃, of the compacted tungsten in the campaign's first dry state
+#: (§`sec:granmdehum`, Fig. `Mvstime`): ≈ 2.0 kHz. The media's dry stiffness is fitted to it.
+DRY_F_G_HZ = 2000.0

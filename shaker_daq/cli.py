@@ -327,7 +327,16 @@ def cmd_campaign(args):
             if getattr(args, role):
                 station.addresses[role] = getattr(args, role)
     else:
-        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox())
+        if args.packing and args.scene != "granular-dem":
+            raise UsageError("--packing is for --scene granular-dem.")
+        extra = {"packing": str(Path(args.packing).resolve())} if args.packing else {}
+        _dem_log(args.scene)
+        t0, c0 = time.time(), time.process_time()
+        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox(), **extra)
+        model = getattr(station.rig.lab.environment, "model", None)
+        if model is not None:
+            print(f"DEM medium: {model.packing.n_particles} grains, {model.summary()}; "
+                  f"{time.time() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     t0, c0 = time.time(), time.process_time()
     with station:
         res = GloveBoxCampaign(station, plan, out=out, control=args.control,

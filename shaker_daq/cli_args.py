@@ -140,8 +140,12 @@ def build_parser():
 
     p = sub.add_parser("campaign", help="the glove-box campaign (§sec:granmdehum): cup sweep, "
                                         "bar scan, ring-down and prediction at each epoch")
-    p.add_argument("--scene", choices=("granular",), default="granular",
-                   help="virtual rig in the glove box (the continuum granular column)")
+    p.add_argument("--scene", choices=("granular", "granular-dem"), default="granular",
+                   help="virtual rig in the glove box: the continuum granular column, or the "
+                        "DEM packing (the cached 5 000-grain cup; its reduced basis over the "
+                        "campaign's contact states is built once, minutes, then cached)")
+    p.add_argument("--packing", metavar="FILE.h5", default=None,
+                   help="granular-dem: this packing (Packing.save) instead of the default cup")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--schedule", default="paper",
                    help="'paper' (dry, 43 %%, 73 %%, 90 %%, desiccant over 125 h) or a TOML "

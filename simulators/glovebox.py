@@ -260,6 +260,15 @@ class GloveBoxScene:
                         for c in ("cup", "bar")}
         self._key = None
         self._media = None
+        self.model = None
+
+    def use(self, model):
+        """Make the media from `model` (``model.medium(contacts)``, e.g. a
+        :class:`simulators.dem.humid.HumidDEM`) instead of the continuum `HumidGranular`."""
+        if not callable(getattr(model, "medium", None)):
+            raise ValueError(f"`model` must have a .medium(contacts) method, got {model!r}.")
+        self.model = model
+        self._key = None
 
     def contacts(self, cavity, t_s):
         """Contact properties of `cavity` ("cup" or "bar") at time `t_s`."""
@@ -273,8 +282,9 @@ class GloveBoxScene:
         key = int(np.floor(float(t_s) / self.refresh_s))
         if key != self._key:
             tq = min(key * self.refresh_s, self.duration_s)
-            self._media = tuple(HumidGranular(self.contacts(c, tq), **self.medium_params)
-                                for c in ("cup", "bar"))
+            make = self.model.medium if self.model is not None else \
+                (lambda c: HumidGranular(c, **self.medium_params))
+            self._media = tuple(make(self.contacts(c, tq)) for c in ("cup", "bar"))
             self._key = key
         return self._media
 
@@ -290,8 +300,11 @@ class GloveBoxScene:
         """Parameters as a plain dict (for a run file)."""
         from dataclasses import asdict
 
-        return {"box": self.box.describe(), "contacts": asdict(self.law),
-                "medium": dict(self.medium_params), "refresh_s": self.refresh_s}
+        out = {"box": self.box.describe(), "contacts": asdict(self.law),
+               "medium": dict(self.medium_params), "refresh_s": self.refresh_s}
+        if self.model is not None:
+            out["model"] = repr(self.model)
+        return out
 
 
 def make_scene(spec):

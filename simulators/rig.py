@@ -17,8 +17,8 @@ import pyvisa
 
 from .faults import Faults
 from .glovebox import make_scene
+from .scenes import _LAB_KEYS, make_lab
 from .scenes import SCENES as _REGISTRY
-from .scenes import make_lab
 from .visa_library import RigVisaLibrary
 
 __all__ = ["Rig", "open_rig", "SCENES"]
@@ -97,7 +97,15 @@ def _make_lab(scene: str, seed: int, **params):
     glovebox = params.pop("glovebox", None)
     if glovebox is not None:
         environment = make_scene(glovebox)
-        lab = _make_lab(scene, seed, **params)
+        if scene == "granular-dem":     # the packing's contacts follow the box: its own basis
+            from simulators.dem.humid import glovebox_model
+
+            medium = {k: params.pop(k) for k in list(params) if k not in _LAB_KEYS}
+            environment.use(glovebox_model(environment, seed=seed, **medium))
+            lab = make_lab("empty", seed=seed, **params)
+            lab.set_medium(*environment.media(lab.clock.time()))
+        else:
+            lab = _make_lab(scene, seed, **params)
         lab.environment = environment
         environment.update(lab)
         return lab

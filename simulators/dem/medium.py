@@ -40,7 +40,7 @@ except ImportError:  # pragma: no cover - the rig package is optional here
             out = np.asarray(self._effective_mass(w.astype(complex).ravel())).reshape(w.shape)
             return complex(out) if w.ndim == 0 else out
 
-__all__ = ["DEMMedium", "default_dem_medium", "cache_dir"]
+__all__ = ["DEMMedium", "default_dem_medium", "default_packing", "cache_dir"]
 
 DEFAULT_BAND_HZ = (10.0, 40000.0)
 """Band (Hz) over which the reduced model is built by default: the rig's sweeps, the bar and
@@ -204,14 +204,11 @@ class DEMMedium(_Base):
 _DEFAULT = {}
 
 
-def default_dem_medium(seed=0, n_particles=5000, **params):
-    """The default cup scene as a medium: H6's `cup_scene` + `prepare` (cached), linearised.
+def default_packing(seed=0, n_particles=5000):
+    """The default cup: H6's `cup_scene` + `prepare` (prepared once, then read from the cache).
 
     Raises RuntimeError when the DEM engine's scenes are not available in this checkout.
     """
-    key = (seed, n_particles, tuple(sorted(params.items())))
-    if key in _DEFAULT:
-        return _DEFAULT[key]
     try:
         from simulators.dem import cup_scene, prepare
     except (ImportError, AttributeError) as exc:  # pragma: no cover - depends on the engine
@@ -219,8 +216,15 @@ def default_dem_medium(seed=0, n_particles=5000, **params):
     logging.getLogger(__name__).info(
         "default cup: %d grains, seed %d (prepared once by pouring, ~10 min for 5 000 grains, "
         "then read from the cache)", n_particles, seed)
-    packing = prepare(cup_scene(n_particles, seed=seed), progress=sys.stderr.isatty() or None)
-    med = DEMMedium(packing, **params)
+    return prepare(cup_scene(n_particles, seed=seed), progress=sys.stderr.isatty() or None)
+
+
+def default_dem_medium(seed=0, n_particles=5000, **params):
+    """The default cup scene as a medium: :func:`default_packing`, linearised."""
+    key = (seed, n_particles, tuple(sorted(params.items())))
+    if key in _DEFAULT:
+        return _DEFAULT[key]
+    med = DEMMedium(default_packing(seed, n_particles), **params)
     _DEFAULT[key] = med
     return med
 

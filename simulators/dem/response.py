@@ -429,6 +429,9 @@ class LinearResponse:
         self.Bc = sel(Bc)
         self.Bd = sp.diags(drag[A_sel]).tocsc()
         self.Kg = sel(Kg) if Kg is not None else None
+        # K⁰ of a subset of the contacts, weighted (simulators.dem.humid's contact classes)
+        self._weighted_stiffness = lambda pair_w, wall_w: sel(assemble(
+            kn * pair_w, kt * pair_w, kwn * wall_w, kwt * wall_w))
         one = np.zeros((n, 6))
         one[:, :3] = e
         one = one.ravel()
@@ -450,6 +453,19 @@ class LinearResponse:
         self.outK = np.array(outK)
         self.outC = np.array(outC)
         self.n_contacts = (mp, mw)
+
+    def stiffness_by_class(self, pair_class, wall_class, n_classes):
+        """K⁰ split by contact class: [K_c for c < `n_classes`] on the active DOFs, Σ K_c = K⁰.
+
+        `pair_class` and `wall_class` give the class (0 … n_classes − 1) of every pair and
+        wall contact of the packing, in its order.
+        """
+        pc, wc = np.asarray(pair_class), np.asarray(wall_class)
+        if pc.shape != (self.n_contacts[0],) or wc.shape != (self.n_contacts[1],):
+            raise ValueError(f"`pair_class` and `wall_class` must have {self.n_contacts} "
+                             f"entries, got {pc.shape} and {wc.shape}.")
+        return [self._weighted_stiffness((pc == c).astype(float), (wc == c).astype(float))
+                for c in range(int(n_classes))]
 
     # ------------------------------------------------------------ scalar functions
     def _relax(self, omega):
@@ -483,10 +499,11 @@ class LinearResponse:
         val = np.where(om.ravel()[:, None] == 0, mr[None, :], np.nan_to_num(val))
         return val.sum(axis=1).reshape(om.shape)
 
-    def factor(self, omega):
-        """Sparse LU of A(ω) (SuperLU) in a geometric nested-dissection order of the grains."""
+    def factor(self, omega, matrix=None):
+        """Sparse LU of A(ω) (SuperLU) in a geometric nested-dissection order of the grains
+        (of `matrix` instead, when given: another pencil on the same DOFs)."""
         perm = self._ordering()
-        A = self.matrix(omega)[perm][:, perm].tocsc()
+        A = (self.matrix(omega) if matrix is None else matrix)[perm][:, perm].tocsc()
         with _single_thread_blas():
             lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.01,
                            options={"SymmetricMode": True})
