@@ -290,10 +290,7 @@ class HumidDEM:
         dry = states[0]
         s_est = self._estimate_scale(dry)
         # 2. the training states: the dry one, then each the farthest from those chosen
-        feats = np.array([np.concatenate(class_coefficients(s, self.n_classes, 1.0,
-                                                            self.omega_ref)) for s in states])
-        order = _farthest(np.log(np.maximum(feats, 1e-9 * feats.max(axis=0))),
-                          n_train + N_CHECK)
+        order = _farthest([self._features(s) for s in states], n_train + N_CHECK)
         train = order[:n_train]
         if check is None:
             check = [states[i] for i in [0, *order[n_train:]]]
@@ -316,7 +313,7 @@ class HumidDEM:
         log.info("humid DEM model: basis %d; checking %d states against direct solves",
                  self.info["size"], len(check))
         self.info["check"] = [self.check([st]) for st in check]
-        self.check_error = max(self.info["check"])
+        self.check_error = max(self.info["check"], default=float("nan"))
         self.info["total_s"] = time.perf_counter() - t0
         log.info("humid DEM model: %s", self.summary())
         if disk_cache:
@@ -363,6 +360,14 @@ class HumidDEM:
             if abs(f / self.dry_f_g_hz - 1) < 0.05:
                 break
         return lam**2
+
+    def _features(self, contacts):
+        """Where a state sits for the choice of training states: per class ln k_c / η_c and
+        ln η_c, η_c its loss tangent at ω_ref (a relative stiffness change moves the modes by
+        about their width when it reaches η_c, so sharp states are spread further apart)."""
+        k, b = class_coefficients(contacts, self.n_classes, 1.0, self.omega_ref)
+        eta = np.maximum(b * self.omega_ref / np.sqrt(k), 1e-3)
+        return np.concatenate([np.log(k) / eta, np.log(eta)])
 
     def _shifts(self, band=None, n=None):
         lo, hi = self.band_hz if band is None else band
