@@ -83,7 +83,7 @@ BAND_HZ = (400.0, 9000.0)
 FIT_BAND_HZ, FIT_POINTS = (500.0, 8000.0), 400
 #: Scalar solves per medium before it switches to pole–residue form (one 2r eigenproblem).
 _SOLVES_BEFORE_MODAL = 64
-_VERSION = 1
+_VERSION = 2
 
 
 def contact_classes(n_pairs, n_walls, n_classes=N_CLASSES, seed=0):
