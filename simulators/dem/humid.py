@@ -446,7 +446,7 @@ class HumidDEM:
 
     def __repr__(self):
         return (f"<HumidDEM {self.packing.n_particles} grains, {self.n_classes} classes, "
-                f"S={self.scale}>")
+                f"S={self.scale}, r={self.info.get('size')}, check error {self.check_error}>")
 
 
 def _farthest(points, n):
