@@ -91,3 +91,17 @@ def test_bar(campaign):
     for h in (3.0, 39.0, 79.0):
         assert s[h]["f_bar_like_predicted"] == pytest.approx(s[h]["f_bar_like"], rel=0.02)
         assert s[h]["alpha_bar_like_predicted"] == pytest.approx(a[h], rel=0.2)
+
+
+def test_cli_takes_the_dem_scene_and_refuses_bad_input(tmp_path, capsys):
+    from shaker_daq.cli import main
+
+    out = str(tmp_path / "x.h5")
+    # --packing belongs to the DEM scene; a missing packing file is named before anything runs
+    assert main(["campaign", "--scene", "granular", "--packing", str(PACKING), "--out",
+                 out]) == 2
+    assert "--packing is for --scene granular-dem" in capsys.readouterr().err
+    assert main(["campaign", "--scene", "granular-dem", "--packing",
+                 str(tmp_path / "none.h5"), "--out", out]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert not (tmp_path / "x.h5").exists()
