@@ -83,7 +83,7 @@ BAND_HZ = (400.0, 9000.0)
 FIT_BAND_HZ, FIT_POINTS = (500.0, 8000.0), 400
 #: Scalar solves per medium before it switches to pole–residue form (one 2r eigenproblem).
 _SOLVES_BEFORE_MODAL = 64
-_VERSION = 2
+_VERSION = 1
 
 
 def contact_classes(n_pairs, n_walls, n_classes=N_CLASSES, seed=0):
@@ -362,12 +362,12 @@ class HumidDEM:
         return lam**2
 
     def _features(self, contacts):
-        """Where a state sits for the choice of training states: per class ln k_c / η_c and
-        ln η_c, η_c its loss tangent at ω_ref (a relative stiffness change moves the modes by
-        about their width when it reaches η_c, so sharp states are spread further apart)."""
+        """Where a state sits for the choice of training states: ln k_c and ln b_c.
+
+        (Spreading the states by ln k_c/η_c instead, so that sharp states lie further apart,
+        was tried: better on the 500-grain cup, worse on the 5 000-grain one, README.)"""
         k, b = class_coefficients(contacts, self.n_classes, 1.0, self.omega_ref)
-        eta = np.maximum(b * self.omega_ref / np.sqrt(k), 1e-3)
-        return np.concatenate([np.log(k) / eta, np.log(eta)])
+        return np.log(np.maximum(np.concatenate([k, b]), 1e-300))
 
     def _shifts(self, band=None, n=None):
         lo, hi = self.band_hz if band is None else band
