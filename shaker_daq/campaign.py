@@ -47,6 +47,9 @@ __all__ = ["CampaignPlan", "GloveBoxCampaign", "paper_plan", "load_plan", "read_
 
 PROCEDURE = "GloveBoxCampaign"
 HOUR = 3600.0
+#: Each epoch's cup and bar data: signal name, units, long name (NXdata against frequency).
+EPOCH_SIGNALS = {"cup": ("effective_mass", "kg", "M̃ = M₁ + iM₂ of the grains"),
+                 "bar": ("accel_ref", "m/s^2", "bar acceleration referred to the drive's phase")}
 #: Hygrometer log interval while waiting between epochs, s.
 LOG_INTERVAL_S = 1800.0
 #: Epochs of the paper's campaign (h): every 5 h, and 1.5 h / 5 h after each swap.
@@ -61,8 +64,11 @@ class CampaignPlan:
     schedule_h: list
     epochs_h: list
     name: str = "custom"
+    # 80 cup points (94 Hz apart): the prediction (`Prediction`'s default) resolves the
+    # bar-like mode within 0.5 % / 10 % at every epoch of the paper run; at 36-40 points it
+    # reports it unresolved at 3 of 7 epochs
     cup: dict = field(default_factory=lambda: {"kind": "lin", "start_hz": 500.0,
-                                               "stop_hz": 8000.0, "points": 40})
+                                               "stop_hz": 8000.0, "points": 80})
     bar: dict = field(default_factory=lambda: {"kind": "adaptive", "start_hz": 1500.0,
                                                "stop_hz": 5500.0, "coarse_points": 81})
 
@@ -206,18 +212,23 @@ class GloveBoxCampaign:
         st = self.station
         cal = EmptyCupCalibration(st, LinearPlan(500.0, 8000.0, 12), contents="empty",
                                   settings=self.settings).run().raise_for_status()
-        bar0 = BarScan(st, AdaptivePlan(2900.0, 3150.0), contents="empty",
+        # the calibration has just emptied the cup and the bar's cavity: no second prompt
+        bar0 = BarScan(st, AdaptivePlan(2900.0, 3150.0), contents=None,
+                       sample={"name": "empty cup and cavity", "mass": 0.0},
                        settings=Settings(q_hint=1000.0)).run().raise_for_status()
         mode = min(bar0.results["resonances"], key=lambda r: abs(r["f_hz"] - paper.BAR_F0_HZ))
         st.act("fill")
-        return {"cup_mass": cal.results["cup_mass"], "f0_hz": mode["f_hz"], "q0": mode["q"]}
+        # end_s: where the clock stands after the calibration (a resume continues from it)
+        return {"cup_mass": cal.results["cup_mass"], "f0_hz": mode["f_hz"], "q0": mode["q"],
+                "end_s": float(st.clock.time())}
 
     def _hygrometer(self):
         a = self.station.addresses
         if "dmm_humidity" not in a or "dmm_temperature" not in a:
             return None
         hyg = Hygrometer(Multimeter(self.station.resource_manager, a["dmm_humidity"]),
-                         Multimeter(self.station.resource_manager, a["dmm_temperature"]))
+                         Multimeter(self.station.resource_manager, a["dmm_temperature"]),
+                         self.station.transmitter)
         hyg.configure()
         return hyg
 
@@ -256,6 +267,7 @@ class GloveBoxCampaign:
         pr = Prediction(f, m, cal["f0_hz"], q0=cal["q0"], measured=rec["measured"],
                         band_hz=(plan.bar["start_hz"], plan.bar["stop_hz"])).run()
         rec["predicted"] = pr["predicted"]
+        rec["unresolved"] = pr["unresolved"]
         rec["end_s"] = st.clock.time()
         if self.progress:
             print(_line(rec), flush=True)
@@ -300,11 +312,13 @@ class GloveBoxCampaign:
             epochs.attrs["NX_class"] = "NXcollection"
             for rec in self.epochs:
                 g = epochs.create_group(f"epoch_{rec['index']:03d}")
-                for part, names in (("cup", ("frequency", "effective_mass")),
-                                    ("bar", ("frequency", "accel_ref"))):
-                    sub = g.create_group(part)
-                    for n in names:
-                        sub.create_dataset(n, data=rec[part][n])
+                for part, (signal, units, long) in EPOCH_SIGNALS.items():
+                    sub = g.create_group(part)   # each epoch's sweep opens as a plot in silx
+                    sub.attrs.update(NX_class="NXdata", signal=signal, axes="frequency")
+                    f = sub.create_dataset("frequency", data=rec[part]["frequency"])
+                    f.attrs.update(units="Hz", long_name="frequency")
+                    ds = sub.create_dataset(signal, data=rec[part][signal])
+                    ds.attrs.update(units=units, long_name=long)
                 g.attrs["record"] = json.dumps({k: v for k, v in rec.items()
                                                 if k not in ("cup", "bar")})
             if self.epochs:
@@ -410,13 +424,14 @@ def read_campaign(path):
     return out
 
 
-def resume_campaign(path, station=None, *, progress=False, control=None):
-    """Continue an interrupted campaign from its first missing epoch."""
+def resume_campaign(path, station=None, *, progress=False, control=None, operator=None):
+    """Continue an interrupted campaign from its first missing epoch (a real rig reopened at
+    its stored addresses, DMMs included, with `operator` to prompt the salt swaps)."""
     data = read_campaign(path)
     plan = CampaignPlan.from_dict(data["plan"])
     own = station is None
     if own:
-        station = Station.from_info(data["station"])
+        station = Station.from_info(data["station"], operator)
     camp = GloveBoxCampaign(station, plan, out=path, calibration=data["calibration"],
                             settings=Settings.from_dict(data["settings"]), control=control,
                             progress=progress)
@@ -431,8 +446,10 @@ def resume_campaign(path, station=None, *, progress=False, control=None):
         return Result(PROCEDURE, "complete", "", str(path), {"epochs": camp.epochs},
                       {"calibration": camp.calibration,
                        "epochs": [_summary(e) for e in camp.epochs]})
-    if camp.epochs:  # the clock continues where the last finished epoch ended
-        station.clock.sleep(max(0.0, camp.epochs[-1]["end_s"] - station.clock.time()))
+    # the clock continues where the last finished epoch (or the calibration) ended
+    done_s = camp.epochs[-1]["end_s"] if camp.epochs else \
+        (camp.calibration or {}).get("end_s", 0.0)
+    station.clock.sleep(max(0.0, done_s - station.clock.time()))
     try:
         return camp.run()
     finally:

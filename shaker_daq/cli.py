@@ -46,7 +46,9 @@ from shaker_daq.control import Aborted, RunControl, abort_on_signals  # noqa: E4
 from shaker_daq.plans import AdaptivePlan, LinearPlan, make_plan  # noqa: E402
 
 
-def _station(args):
+def _station(args, **dmms):
+    """The run's station: the real instruments of the flags/station file, or the virtual rig
+    (`dmms`: the hygrometer's DMM addresses, for the campaign)."""
     from shaker_daq.station import Station
 
     if getattr(args, "acquisition", None):
@@ -65,7 +67,7 @@ def _station(args):
     if real:
         try:
             return Station.visa(args.generator, args.scope, args.visa_library,
-                                operator=_prompt_operator, station=args.station)
+                                operator=_prompt_operator, station=args.station, **dmms)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
     _dem_log(args.scene)
@@ -311,24 +313,21 @@ def cmd_campaign(args):
     plan = paper_plan() if args.schedule == "paper" else load_plan(args.schedule)
     out = Path(args.out)
     _outputs(args, out)
-    if bool(args.generator) != bool(args.acquisition):
-        raise UsageError("give both --generator and --acquisition for real instruments "
-                         "(or neither for the virtual rig).")
-    for flag, value in (("--visa-library", args.visa_library),
-                        ("--dmm-humidity", args.dmm_humidity),
-                        ("--dmm-temperature", args.dmm_temperature)):
-        if value and not args.generator:
-            raise UsageError(f"{flag} is for real instruments: give --generator and "
-                             "--acquisition too (the virtual rig has its own DMMs).")
-    if args.generator:
-        station = Station.visa(args.generator, args.acquisition, args.visa_library,
-                               operator=_prompt_operator)
-        for role in ("dmm_humidity", "dmm_temperature"):
-            if getattr(args, role):
-                station.addresses[role] = getattr(args, role)
+    dmms = {"dmm_humidity": args.dmm_humidity, "dmm_temperature": args.dmm_temperature}
+    if any(dmms.values()) and not (args.generator or args.scope or args.station):
+        raise UsageError("--dmm-humidity/--dmm-temperature are for real instruments: give "
+                         "--generator and --scope (or --station) too (the virtual rig has "
+                         "its own DMMs).")
+    real = bool(args.generator or args.scope or args.station or args.acquisition)
+    if args.packing and (real or args.scene != "granular-dem"):
+        raise UsageError("--packing is for --scene granular-dem (the virtual rig).")
+    if real:
+        station = _station(args, **dmms)
+        if "dmm_humidity" not in station.addresses:
+            print("shaker-daq campaign: no hygrometer DMMs given (--dmm-humidity, "
+                  "--dmm-temperature or the station file's [dmm_humidity]/[dmm_temperature]);"
+                  " the epochs will carry no humidity reading.", file=sys.stderr)
     else:
-        if args.packing and args.scene != "granular-dem":
-            raise UsageError("--packing is for --scene granular-dem.")
         extra = {"packing": str(Path(args.packing).resolve())} if args.packing else {}
         _dem_log(args.scene)
         t0, c0 = time.time(), time.process_time()
@@ -393,6 +392,50 @@ def cmd_analyze(args):
     return EXIT_OK if summary["status"] == "complete" else STATUS_EXIT.get(summary["status"], 1)
 
 
+def cmd_ensemble(args):
+    import itertools
+
+    import numpy as np
+
+    from simulators.dem.ensemble import ensemble
+
+    out = Path(args.out)
+    if out.exists() and not args.overwrite and not out.is_dir():
+        raise UsageError(f"--out {out} exists; add --overwrite to rewrite it (members already "
+                         "computed come from the cache, only missing ones run).")
+    _outputs(args, out)
+    for flag, v in (("--seeds", args.seeds), ("--workers", args.workers),
+                    ("--points", args.points)):
+        if v < 1:
+            raise UsageError(f"{flag} must be ≥ 1, got {v}.")
+    if not 0 < args.fmin < args.fmax:
+        raise UsageError(f"need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}.")
+    if args.kind == "box" and (args.fill_height or args.cup_radius):
+        raise UsageError("--fill-height and --cup-radius are for --kind cup.")
+    axes = {"n_particles": args.grains, "fill_height": args.fill_height,
+            "cup_radius": args.cup_radius}
+    axes = {k: v for k, v in axes.items() if v}
+    scenes = [{"kind": args.kind, "friction": args.friction, **dict(zip(axes, combo,
+                                                                         strict=True))}
+              for combo in itertools.product(*axes.values())]
+    freq = np.geomspace(args.fmin, args.fmax, args.points)
+    t0 = time.time()
+    res = ensemble(scenes, args.protocols, args.seeds, freq_hz=freq, out=out,
+                   scheduler=args.scheduler, n_workers=args.workers,
+                   progress=not args.no_progress)
+    mean, std = res.f_g_stats()
+    print(f"ensemble: {len(scenes)} scene(s) × {len(args.protocols)} protocol(s) × "
+          f"{args.seeds} seed(s); {res.computed} computed, the rest from the cache; "
+          f"{time.time() - t0:.1f} s -> {out}")
+    for i, sc in enumerate(scenes):
+        label = ", ".join(f"{k}={v:g}" for k, v in sc.items() if k not in ("kind", "friction"))
+        for j, proto in enumerate(args.protocols):
+            print(f"  {label:40s} {proto:9s} f_g = {mean[i, j]:7.0f} ± {std[i, j]:5.0f} Hz")
+    for idx, why in res.errors.items():
+        print(f"  failed {idx}: {why}", file=sys.stderr)
+    return EXIT_OK if not res.errors else 1
+
+
 def cmd_resume(args):
     from shaker_daq.campaign import is_campaign_file, resume_campaign
     from shaker_daq.modes_file import is_prediction_file
@@ -400,7 +443,8 @@ def cmd_resume(args):
     from shaker_daq.storage import read_run
 
     if is_campaign_file(args.file):
-        res = resume_campaign(args.file, progress=not args.no_progress, control=args.control)
+        res = resume_campaign(args.file, progress=not args.no_progress, control=args.control,
+                              operator=_prompt_operator)
         print(f"{res.procedure}: {res.status}; {len(res.points['epochs'])} epochs in "
               f"{args.file}")
         return EXIT_OK if res.ok else STATUS_EXIT.get(res.status, 1)
@@ -427,7 +471,7 @@ def cmd_resume(args):
             raise UsageError(f"{flag} must be a positive finite number, got {value}.")
     try:
         result = resume(args.file, progress=not args.no_progress, control=args.control,
-                        **limits)
+                        operator=_prompt_operator, **limits)
     except ValueError as exc:
         raise UsageError(f"resume {args.file}: {exc}") from None
     return _report(result)
@@ -445,7 +489,7 @@ def cmd_panel(args):
 
 
 COMMANDS = {"demo": cmd_demo, "sweep": cmd_sweep, "bar-scan": cmd_bar_scan,
-            "campaign": cmd_campaign,
+            "campaign": cmd_campaign, "ensemble": cmd_ensemble,
             "ringdown": cmd_ringdown, "analyze": cmd_analyze, "resume": cmd_resume,
             "panel": cmd_panel}
 

@@ -36,16 +36,22 @@ class Prediction:
         Modes kept (default: the measured M̃ band).
     bar, cavity : dict, optional
         Geometry (defaults: the paper's, :data:`analysis.paper.BAR`, :data:`analysis.paper.CAVITY`).
-    method, rtol : continuation method (``"aaa"``, ``"bulirsch-stoer"``, or
-        ``"pole-residue"``: :func:`analysis.loaded_bar.predict_modes`, with uncertainties,
-        unresolved modes, and the band default 0.5–1.5 f₀) and AAA's tolerance.
+    method : ``"ensemble"`` (default) or ``"pole-residue"``:
+        :func:`analysis.loaded_bar.predict_modes`, each mode with its uncertainty
+        (``f_hz_err``, ``q_err``, ``alpha_err``), the modes the samples do not resolve in
+        ``unresolved``, band default 0.5–1.5 f₀; or ``"aaa"``, ``"bulirsch-stoer"`` (the
+        continuation alone, no uncertainty; band default the measured M̃ band).
+    rtol : AAA's tolerance (method ``"aaa"``).
+    tolerance : (relative f_R, relative Q), optional
+        Modes predicted less precisely are reported unresolved (``"ensemble"``,
+        ``"pole-residue"``; default :data:`analysis.loaded_bar.MAX_REL_ERR_F`, ``_Q``).
     """
 
     name = "Prediction"
 
     def __init__(self, freq_hz, effective_mass, f0_hz, *, q0=None, measured=None,
-                 band_hz=None, bar=None, cavity=None, method="aaa", rtol=None,
-                 drive_position=None):
+                 band_hz=None, bar=None, cavity=None, method="ensemble", rtol=None,
+                 drive_position=None, tolerance=None):
         f = np.asarray(freq_hz, float)
         m = np.asarray(effective_mass, complex)
         o = np.argsort(f)
@@ -58,13 +64,17 @@ class Prediction:
         self.band_hz = tuple(band_hz) if band_hz else (self.freq_hz[0], self.freq_hz[-1])
         self.bar = dict(paper.BAR, **(bar or {}))
         self.cavity = dict(paper.CAVITY, **(cavity or {}))
+        if method not in loaded_bar.METHODS:
+            raise ValueError(f"`method` must be one of {loaded_bar.METHODS}, got {method!r}")
         self.method = method
         self.rtol = rtol
         self.drive_position = drive_position
+        self.tolerance = (tuple(tolerance) if tolerance is not None
+                          else (loaded_bar.MAX_REL_ERR_F, loaded_bar.MAX_REL_ERR_Q))
 
     def run(self):
-        if self.method == "pole-residue":
-            return self._run_pole_residue()
+        if self.method in ("ensemble", "pole-residue"):
+            return self._run_predict_modes()
         w = 2 * np.pi * self.freq_hz
         rtol = self.rtol
         if rtol is None and self.method == "aaa":
@@ -116,7 +126,7 @@ class Prediction:
                 "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in
                                           np.atleast_1d(self.continued.poles())]}
 
-    def _run_pole_residue(self):
+    def _run_predict_modes(self):
         """:func:`analysis.loaded_bar.predict_modes`: modes with expanded uncertainties
         (``f_hz_err``, ``q_err``, ``alpha_err``) and the modes it cannot resolve."""
         loss = 0.0 if not self.q0 else beams.loss_factor_for_q(self.q0)
@@ -125,10 +135,13 @@ class Prediction:
         self.cavity_bar = cb
         band = self.band_hz if self.band_given else loaded_bar.default_band(self.f0_hz)
         pred = loaded_bar.predict_modes(cb, self.freq_hz, self.effective_mass, band_hz=band,
-                                        f0_hz=self.f0_hz, drive_position=self.drive_position)
+                                        f0_hz=self.f0_hz, method=self.method,
+                                        drive_position=self.drive_position,
+                                        min_weight=loaded_bar.MATCH_WEIGHT,
+                                        tolerance=self.tolerance)
         self.continued = pred.model
         self.predicted = [m.as_dict() for m in pred.modes]
-        self.table = match_modes(self.measured, self.predicted)
+        self.table = match_modes(self.measured, self.predicted, pred.unresolved)
         return {"f0_hz": self.f0_hz, "q0": self.q0 or float("nan"),
                 "hinge": float(getattr(cb, "hinge", float("nan"))), "i1": float(cb.i1()),
                 "predicted": self.predicted, "measured": self.measured, "table": self.table,
@@ -136,8 +149,10 @@ class Prediction:
                 "continuation_poles_hz": [complex(p) / (2 * np.pi) for p in pred.model.poles()]}
 
 
-def match_modes(measured, predicted):
-    """Pair measured and predicted modes (nearest in the complex plane, greedy)."""
+def match_modes(measured, predicted, unresolved=()):
+    """Pair measured and predicted modes (nearest in the complex plane, greedy); each
+    unresolved mode goes to the row of an unpaired measured mode within 5 % in f_R (key
+    ``"unresolved"``) or to a row of its own."""
     rows = []
     used = set()
     for m in sorted(measured, key=lambda r: r["f_hz"]):
@@ -157,7 +172,14 @@ def match_modes(measured, predicted):
     for j, p in enumerate(predicted):
         if j not in used:
             rows.append({"measured": None, "predicted": p})
-    rows.sort(key=lambda r: (r["measured"] or r["predicted"])["f_hz"])
+    for u in unresolved:
+        free = [r for r in rows if r["measured"] and r["predicted"] is None
+                and "unresolved" not in r and abs(r["measured"]["f_hz"] / u["f_hz"] - 1) < 0.05]
+        if free:
+            min(free, key=lambda r: abs(r["measured"]["f_hz"] - u["f_hz"]))["unresolved"] = u
+        else:
+            rows.append({"measured": None, "predicted": None, "unresolved": u})
+    rows.sort(key=lambda r: (r["measured"] or r["predicted"] or r["unresolved"])["f_hz"])
     return rows
 
 
@@ -167,20 +189,28 @@ def format_table(table):
              f"{'predicted f_R (Hz)':>18} {'Q':>8} {'alpha (1/s)':>12} | kind"]
     lines.append("-" * len(lines[0]))
 
-    def cell(r):
+    def cell(r, unresolved=None):
+        if r is None and unresolved is not None:
+            u = unresolved
+            return (f"{'unresolved':>10} ({u['f_hz']:.0f} ± {u['f_hz_err']:.0f} Hz, Q "
+                    f"{u['q']:.1f} ± {u['q_err']:.1f})")[:40].ljust(40)
         if r is None:
             return f"{'—':>18} {'—':>8} {'—':>12}"
-        if "f_hz_err" in r:   # predicted with expanded (k = 2) uncertainties
+        if "f_hz_err" in r:   # predicted with uncertainties
             return (f"{r['f_hz']:10.1f} ± {r['f_hz_err']:5.1f} {r['q']:5.1f} ± "
                     f"{r['q_err']:4.1f} {r['alpha']:12.2f}")
         return f"{r['f_hz']:18.1f} {r['q']:8.1f} {r['alpha']:12.2f}"
 
+    notes = []
     for row in table:
-        kind = (row["measured"] or row["predicted"]).get("kind", "")
+        u = row.get("unresolved")
+        kind = (row["measured"] or row["predicted"] or u).get("kind", "")
         pk = (row["predicted"] or {}).get("kind")
         if row["measured"] and pk and pk != kind:
             kind = f"{kind} (pred. {pk})"
-        lines.append(f"{cell(row['measured'])} | {cell(row['predicted'])} | {kind}")
-    return "\n".join(lines)
+        lines.append(f"{cell(row['measured'])} | {cell(row['predicted'], u)} | {kind}")
+        if u is not None:
+            notes.append(f"  unresolved near {u['f_hz']:.0f} Hz: {u['reason']}")
+    return "\n".join(lines + notes)
 
 

@@ -27,7 +27,7 @@ from shaker_daq.station import Station
 ROOT = Path(__file__).resolve().parents[2]
 #: A short paper campaign: the end of each stage, and three epochs at 90 %.
 EPOCHS = [3.0, 39.0, 79.0, 88.0, 95.0, 104.0, 124.0]
-PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 36},
+PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 80},
          "bar": {"kind": "adaptive", "start_hz": 1500.0, "stop_hz": 5500.0,
                  "coarse_points": 61}}
 
@@ -131,7 +131,22 @@ def test_measured_and_predicted_agree_once_equilibrated(campaign):
 
 def test_nexus_default_plot(campaign):
     import h5py
+    from silx.io import open as silx_open
+    from silx.io.nxdata import get_default, is_valid_nxdata
 
+    with silx_open(str(campaign[0]["path"])) as f:     # silx finds and validates the plot
+        nx = get_default(f)
+        assert nx is not None and nx.is_valid
+        assert nx.signal.attrs["units"] == "Hz" and len(nx.axes) == 1
+
+        def groups(g):
+            for v in g.values():
+                if hasattr(v, "values"):
+                    if v.attrs.get("NX_class") == "NXdata":
+                        yield v
+                    yield from groups(v)
+        every = list(groups(f))
+        assert len(every) > len(EPOCHS) and all(is_valid_nxdata(g) for g in every)
     with h5py.File(campaign[0]["path"], "r") as h5:   # what silx and h5web open first
         entry = h5[h5.attrs["default"]]
         nx = entry[entry.attrs["default"]]
