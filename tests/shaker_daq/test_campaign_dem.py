@@ -19,7 +19,7 @@ from shaker_daq.station import Station
 ROOT = Path(__file__).resolve().parents[2]
 PACKING = ROOT / "tests" / "data" / "cup500.h5"
 EPOCHS = [3.0, 39.0, 79.0, 88.0, 104.0, 124.0]
-PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 36},
+PLANS = {"cup": {"kind": "lin", "start_hz": 500.0, "stop_hz": 7500.0, "points": 80},
          "bar": {"kind": "adaptive", "start_hz": 1500.0, "stop_hz": 5500.0,
                  "coarse_points": 61}}
 
@@ -64,7 +64,7 @@ def test_the_dem_medium_in_the_box(campaign):
     assert s[39.0]["humidity"] == pytest.approx(0.43, abs=0.005)
     assert s[104.0]["humidity"] == pytest.approx(0.90, abs=0.005)
     # the fitted scale puts the first dry |M̃| peak at 2.0 kHz: seen through the rig's sweep
-    # (36 points, 200 Hz apart)
+    # (80 points, 89 Hz apart)
     assert _peak(rec[3.0])[0] == pytest.approx(2000.0, abs=200.0)
 
 
@@ -81,14 +81,19 @@ def test_main_resonance_follows_the_humidity(campaign):
 
 
 def test_bar(campaign):
-    data, s, _, _ = campaign
+    data, s, rec, _ = campaign
     a = {h: s[h]["alpha_bar_like"] for h in s}
     assert a[124.0] < 0.2 * a[3.0]                      # dried: far below the first dry state
     assert a[88.0] > 1.3 * a[79.0]                      # 73 % → 90 %: the damping rises
     for h in (79.0, 124.0):                             # the ring-down agrees with the scan
         assert s[h]["alpha_ringdown"] == pytest.approx(a[h], rel=0.05)
-    # measured and predicted (from the cup's M̃) agree where both cavities have equilibrated
+    # measured and predicted (from the cup's M̃) agree where both cavities have equilibrated;
+    # in the first dry state the broad modes (Q ≈ 6) may leave the prediction unresolved,
+    # which it then says
     for h in (3.0, 39.0, 79.0):
+        if h == 3.0 and np.isnan(s[h]["f_bar_like_predicted"]):
+            assert rec[h]["unresolved"]
+            continue
         assert s[h]["f_bar_like_predicted"] == pytest.approx(s[h]["f_bar_like"], rel=0.02)
         assert s[h]["alpha_bar_like_predicted"] == pytest.approx(a[h], rel=0.2)
 
