@@ -318,14 +318,24 @@ def cmd_campaign(args):
         raise UsageError("--dmm-humidity/--dmm-temperature are for real instruments: give "
                          "--generator and --scope (or --station) too (the virtual rig has "
                          "its own DMMs).")
-    if args.generator or args.scope or args.station or args.acquisition:
+    real = bool(args.generator or args.scope or args.station or args.acquisition)
+    if args.packing and (real or args.scene != "granular-dem"):
+        raise UsageError("--packing is for --scene granular-dem (the virtual rig).")
+    if real:
         station = _station(args, **dmms)
         if "dmm_humidity" not in station.addresses:
             print("shaker-daq campaign: no hygrometer DMMs given (--dmm-humidity, "
                   "--dmm-temperature or the station file's [dmm_humidity]/[dmm_temperature]);"
                   " the epochs will carry no humidity reading.", file=sys.stderr)
     else:
-        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox())
+        extra = {"packing": str(Path(args.packing).resolve())} if args.packing else {}
+        _dem_log(args.scene)
+        t0, c0 = time.time(), time.process_time()
+        station = Station.virtual(args.scene, args.seed, glovebox=plan.glovebox(), **extra)
+        model = getattr(station.rig.lab.environment, "model", None)
+        if model is not None:
+            print(f"DEM medium: {model.packing.n_particles} grains, {model.summary()}; "
+                  f"{time.time() - t0:.1f} s wall, {time.process_time() - c0:.1f} s CPU")
     t0, c0 = time.time(), time.process_time()
     with station:
         res = GloveBoxCampaign(station, plan, out=out, control=args.control,
