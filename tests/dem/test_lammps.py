@@ -24,6 +24,8 @@ from simulators.dem.lammps import (
     read_lammps_dump,
 )
 from simulators.dem.protocols import _scene_sim
+from simulators.dem.response import linear_response
+from simulators.dem.static import make_static
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
@@ -443,3 +445,15 @@ def test_end_to_end_run_read_back(tmp_path):
     wf = pk.wall_forces()
     weight = pk.total_mass * 9.81
     assert -(wf["bottom"][2] + wf["side"][2]) == pytest.approx(weight, rel=0.02)  # 0.998 measured
+
+
+def test_read_back_run_made_static_has_the_grain_mass(run300):
+    """The fast version of the slow 5 000-grain LAMMPS check (M̃ → M₀): the committed LAMMPS
+    run, read back with its contacts and taken to rest by `make_static` (≈ 18 s), meets the
+    static criterion and M̃(2π·1 Hz) is its grain mass (measured 3.4e-7; the bound is 10×)."""
+    _, pk = run300
+    rest = make_static(pk)
+    st = rest.provenance["static"]
+    assert st["static"] and st["force"] <= st["thresholds"]["force"]
+    m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
+    assert abs(m1 / rest.total_mass - 1) < 3.5e-6

@@ -104,6 +104,19 @@ def test_poured_cups_static_limit(n):
     assert abs(m1 - pk.total_mass) < 1e-3 * pk.total_mass
 
 
+def test_freshly_poured_small_cup_static_limit():
+    """The fast version of the slow check above: `prepare` (pour, quasi-static relax, Newton)
+    on an 80-grain cup (4 mm × 4 mm, μ = 0.5; 4 s) returns a packing that meets the static
+    criterion, and M̃(2π·1 Hz) is its grain mass (measured 1.3e-8; the bound is 10×)."""
+    pk = prepare(cup_scene(80, friction=0.5, seed=3, cup_radius=2e-3, fill_height=4e-3),
+                 cache=False)
+    st = pk.provenance["static"]
+    assert st["static"] and st["force"] <= st["thresholds"]["force"]
+    assert st["lonely_fraction"] <= st["thresholds"]["lonely_fraction"]
+    m1 = linear_response(pk).direct([2 * np.pi * 1.0])["total"][0]
+    assert abs(m1 / pk.total_mass - 1) < 1.5e-7
+
+
 @pytest.mark.slow
 def test_lammps_5k_rom_against_direct():
     from simulators.dem import read_lammps_data
