@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from analytic_media import two_oscillators
 
 from analysis import beams, loaded_bar, paper, pole_residue
 from analysis.loaded_bar import Mode
@@ -114,19 +115,9 @@ def test_very_noisy_sparse_samples_give_unresolved_not_an_error(bar):
     """20 samples at 5 % noise: the noise estimate (several per cent) once made AAA's rtol
     exceed 1 and raised ValueError into the caller; now the answer is "unresolved"."""
     f = np.linspace(100.0, 10_000.0, 20)
-    m = _noisy(_oscillators(2 * np.pi * f), 0.05, 1)
+    m = _noisy(two_oscillators(2 * np.pi * f), 0.05, 1)
     pred = loaded_bar.predict_modes(bar, f, m, f0_hz=3014.0)
     assert not pred.modes and pred.unresolved
-
-
-def _oscillators(w):
-    """An analytic passive M̃: static mass 0.15 kg, two damped oscillators (e^(−iωt))."""
-    w = np.asarray(w, complex)
-    out = 0.03
-    for m_k, f_k, q_k in ((0.09, 2600.0, 6.0), (0.03, 3900.0, 12.0)):
-        wk = 2 * np.pi * f_k
-        out = out + m_k * wk**2 / (wk**2 - w**2 - 1j * w * wk / q_k)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -139,9 +130,9 @@ def test_exact_modes_equal_the_continuation_of_a_rational_medium(bar):
     # a rational M̃ of degree 4 is reproduced exactly by AAA from noise-free samples: the
     # modes from the continuation and from the callable must then coincide
     band = loaded_bar.default_band(3014.0)
-    exact = loaded_bar.exact_modes(bar, _oscillators, band, n_seeds=8)
+    exact = loaded_bar.exact_modes(bar, two_oscillators, band, n_seeds=8)
     f = np.linspace(100, 10000, 400)
-    pred = loaded_bar.predict_modes(bar, f, _oscillators(2 * np.pi * f), f0_hz=3014.0,
+    pred = loaded_bar.predict_modes(bar, f, two_oscillators(2 * np.pi * f), f0_hz=3014.0,
                                     method="aaa", noise=0.0)
     assert len(exact) >= 2
     assert len(pred.modes) == len(exact)
@@ -156,11 +147,11 @@ def test_ensemble_uncertainty_covers_the_error_on_an_analytic_medium(bar):
     # 100 points at 10 × the rig's noise, 6 noise realisations: the default prediction's
     # modes against the exact ones (Muller on the callable); measured: 18/18 covered
     band = loaded_bar.default_band(3014.0)
-    exact = loaded_bar.exact_modes(bar, _oscillators, band, n_seeds=8)
+    exact = loaded_bar.exact_modes(bar, two_oscillators, band, n_seeds=8)
     f = np.linspace(100, 10000, 100)
     covered = []
     for seed in range(6):
-        pred = loaded_bar.predict_modes(bar, f, _noisy(_oscillators(2 * np.pi * f),
+        pred = loaded_bar.predict_modes(bar, f, _noisy(two_oscillators(2 * np.pi * f),
                                                        10 * RIG_NOISE, seed), f0_hz=3014.0)
         c = loaded_bar.compare(pred.modes, exact)
         assert c["ok"] and not pred.unresolved
@@ -176,7 +167,7 @@ def test_pole_residue_fit_recovers_poles_with_calibrated_covariance():
                       for f, q in ((2600.0, 6.0), (3900.0, 12.0))])
     inside = []
     for seed in range(12):
-        y = _noisy(_oscillators(w), 1e-3, seed)
+        y = _noisy(two_oscillators(w), 1e-3, seed)
         model = pole_residue.fit(w, y, noise=1e-3)
         assert np.all(model.pole_values.imag < 0)
         # physics: symmetry M̃(−ω*) = M̃*(ω) and passivity Im M̃ ≥ 0 on the window
@@ -198,7 +189,7 @@ def test_pole_residue_fit_recovers_poles_with_calibrated_covariance():
 
 def test_bad_input_is_refused(bar):
     f = np.linspace(100, 10000, 50)
-    m = _oscillators(2 * np.pi * f)
+    m = two_oscillators(2 * np.pi * f)
     with pytest.raises(ValueError):
         loaded_bar.predict_modes(bar, f, m[:-1])
     with pytest.raises(ValueError):

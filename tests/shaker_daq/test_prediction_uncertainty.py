@@ -5,26 +5,17 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from analytic_media import two_oscillators
 
 from shaker_daq.modes_file import is_prediction_file, read_modes_file, write_modes_file
 from shaker_daq.plots import plot_modes
 from shaker_daq.prediction import Prediction, format_table
 
 
-def _oscillators(w):
-    """A passive M̃ (kg): 0.03 kg rigid plus two damped oscillators (e^(−iωt))."""
-    w = np.asarray(w, complex)
-    out = 0.03
-    for m_k, f_k, q_k in ((0.09, 2600.0, 6.0), (0.03, 3900.0, 12.0)):
-        wk = 2 * np.pi * f_k
-        out = out + m_k * wk**2 / (wk**2 - w**2 - 1j * w * wk / q_k)
-    return out
-
-
 def test_default_prediction_carries_uncertainties(tmp_path):
     f = np.linspace(100, 10000, 200)
     rng = np.random.default_rng(0)
-    m = _oscillators(2 * np.pi * f)
+    m = two_oscillators(2 * np.pi * f)
     m = m + 3e-5 * np.abs(m) * (rng.standard_normal(f.size)
                                 + 1j * rng.standard_normal(f.size)) / np.sqrt(2)
     aaa = Prediction(f, m, 3014.0, q0=1004, method="aaa").run()["predicted"]
@@ -68,4 +59,4 @@ def test_twenty_points_of_a_dem_cup_are_reported_unresolved(tmp_path):
 def test_unknown_method_is_refused_up_front():
     f = np.linspace(100, 10000, 50)
     with pytest.raises(ValueError, match="method"):
-        Prediction(f, _oscillators(2 * np.pi * f), 3014.0, method="spline")
+        Prediction(f, two_oscillators(2 * np.pi * f), 3014.0, method="spline")
