@@ -17,6 +17,7 @@ Q) or outside it, reported unresolved, or missed; spurious modes; how many retur
 uncertainty covers their error; wall and CPU time per prediction (wall > CPU under load).
 
     OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3] [--methods ...]
+    OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py --depth   # continuability
 """
 
 import argparse
@@ -184,6 +185,41 @@ def figure(path, cb, names=None, n=400, level=RIG_NOISE):
     fig.savefig(path, dpi=110)
 
 
+def continuability(names=COMMITTED, depths_hz=(0, 50, 100, 150, 250), band_hz=(2000.0, 4000.0)):
+    """How deep below the real axis a continuation of exact samples still holds, against the
+    depth of the loaded bar's modes (``--depth``): M̃ of a committed packing on 400 points
+    over the sweep (direct solves, no noise), AAA at rtol 1e-8 and 1e-6, and its relative
+    error against the exact M̃ at f − i·depth across `band_hz` (direct solves at complex ω);
+    beside it the exact modes' depths α/2π (the stored reference) and the continuation's
+    own poles in the band (a packing's M̃ is a line of poles; modes beyond it are out of
+    reach of any real-axis data)."""
+    f_s = np.linspace(*SWEEP_HZ, POINTS[-1])
+    f_l = np.linspace(*band_hz, 41)
+    for name in names:
+        response = linear_response(Packing.load(DATA / f"{name}.h5"))
+        m = response.direct(2 * np.pi * f_s)["total"]
+        ref = DATA / f"dem_{name}_prediction.npz"
+        if ref.is_file():
+            z = np.load(ref)
+            print(f"\n{name}: exact modes (weight ≥ {loaded_bar.MIN_WEIGHT}), f_R and depth "
+                  "α/2π (Hz): " + "; ".join(
+                      f"{o.real / (2 * np.pi):.0f} / {-o.imag / (2 * np.pi):.0f}"
+                      for o, w in zip(z["omega"], z["weight"], strict=True)
+                      if w >= loaded_bar.MIN_WEIGHT))
+        for rtol in (1e-8, 1e-6):
+            g = rational.continuation(2 * np.pi * f_s, m, method="aaa", rtol=rtol)
+            p = np.asarray(g.poles()) / (2 * np.pi)
+            p = p[(p.real > band_hz[0]) & (p.real < band_hz[1])]
+            print(f"  AAA rtol {rtol:g}: {len(np.atleast_1d(g.poles()))} poles; in the band, "
+                  "depth −Im p (Hz): " + ", ".join(f"{-q.imag:.0f}" for q in np.sort_complex(p)))
+            for d in depths_hz:
+                w = 2 * np.pi * (f_l - 1j * d)
+                ex = response.direct(w)["total"]
+                err = np.abs(g(w) - ex) / np.abs(ex)
+                print(f"    depth {d:4.0f} Hz: relative error median {np.median(err):.1e}, "
+                      f"max {np.max(err):.1e}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="noise realisations per case")
@@ -194,7 +230,12 @@ def main(argv=None):
                     help="relative noise levels")
     ap.add_argument("--png", help="also draw the complex plane of each medium (N = 400, "
                     "rig noise) to this file")
+    ap.add_argument("--depth", action="store_true", help="only the continuability table "
+                    "(continuation of exact samples against depth below the axis)")
     args = ap.parse_args(argv)
+    if args.depth:
+        continuability()
+        return
     cb = cavity_bar()
     if args.png:
         figure(args.png, cb, args.media)

@@ -7,7 +7,7 @@ Each file holds M̃ (contents only, kg) on N = 20, 100, 400 points linear over 1
 Q₀ = 1004; ``static_mass`` (kg), ``f0_hz``, ``q0``, ``sweep_hz``. Media:
 
 - ``continuum_compacted``, ``continuum_tapped``: `simulators.media.GranularContinuum` (≈ 30 s);
-- ``dem_cup500``: the committed packing tests/data/cup500.h5, direct sparse solves of its
+- ``dem_cup500``: the committed (static) packing tests/data/cup500.h5, direct sparse solves of its
   linear response, default damping (≈ 3 min);
 - ``dem_cup300``, ``dem_cup600``: ``cup_scene(300, seed=5, fill_height=0.02)`` and
   ``cup_scene(600, seed=1)`` poured by ``prepare(..., "pour")`` as of commit 3d0a068 (the
