@@ -42,7 +42,7 @@ __all__ = ["Member", "EnsembleResult", "members", "run_member", "ensemble", "rea
 #: cups (their f_g lie at 0.5–5 kHz).
 DEFAULT_FREQ_HZ = np.geomspace(50.0, 10_000.0, 240)
 #: Version of a member's result (part of its cache key): bump when `run_member` changes.
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 _SCENES = {"cup": cup_scene, "box": box_scene}
 
 
@@ -96,7 +96,9 @@ def run_member(member, freq_hz, cache=True):
     Returns a dict: ``f_g`` (Hz, the peak of |M̃|), ``m_total``, ``m_bottom``, ``m_side``
     (complex kg on `freq_hz`), ``m_drag`` (the air drag's share), ``mass`` (kg), ``m_1hz``
     (M̃(2π·1 Hz)/M₀), ``side_share``
-    (static), ``coordination``, ``packing_fraction``, ``static`` (the provenance numbers),
+    (static), ``height`` (the fill depth L = 2 z̄, twice the grains' mass-weighted mean
+    height above the floor: a uniform column's centroid is at L/2), ``coordination``,
+    ``packing_fraction``, ``static`` (the provenance numbers),
     ``prep_s``/``response_s`` (wall) — or ``{"error": ...}`` if the member failed.
     """
     f = np.asarray(freq_hz, float)
@@ -115,6 +117,7 @@ def run_member(member, freq_hz, cache=True):
             "m_side": m.get("side", np.zeros_like(f, complex)),
             "m_drag": m.get("drag", np.zeros_like(f, complex)), "mass": pk.total_mass,
             "m_1hz": float(np.real(low) / pk.total_mass), "side_share": d["side_share"],
+            "height": float(2 * np.average(pk.positions[:, 2], weights=pk.masses)),
             "coordination": d["coordination"], "packing_fraction": d["packing_fraction"],
             "static": {k: v for k, v in static.items() if k != "thresholds"},
             "prep_s": t1 - t0, "response_s": time.perf_counter() - t1}
@@ -136,6 +139,7 @@ class EnsembleResult:
     mass: np.ndarray
     m_1hz: np.ndarray
     side_share: np.ndarray
+    height: np.ndarray
     errors: dict
     computed: int
     path: str | None = None
@@ -269,7 +273,7 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
 
 def _gather(grid, results, scenes, protocols, seeds, f, computed):
     shape = (len(scenes), len(protocols), len(seeds))
-    arr = {k: np.full(shape, np.nan) for k in ("f_g", "mass", "m_1hz", "side_share")}
+    arr = {k: np.full(shape, np.nan) for k in ("f_g", "mass", "m_1hz", "side_share", "height")}
     cplx = {k: np.full((*shape, f.size), np.nan + 0j) for k in ("m_total", "m_bottom", "m_side",
                                                                    "m_drag")}
     errors = {}
@@ -322,7 +326,8 @@ def write_ensemble(path, r):
             nxdata(k, k, r.__dict__[k], "kg", long, extra=("frequency",))
         for k, units, long in (("mass", "kg", "grain mass M₀"),
                                ("m_1hz", "", "M̃(2π·1 Hz)/M₀"),
-                               ("side_share", "", "static side-wall share of the weight")):
+                               ("side_share", "", "static side-wall share of the weight"),
+                               ("height", "m", "fill depth L = 2 × mean grain height")):
             nxdata(k, k, r.__dict__[k], units, long)
     os.replace(tmp, path)
 
@@ -333,7 +338,7 @@ def read_ensemble(path):
     with h5py.File(path, "r") as h5:
         e = h5["entry"]
         out = {k: e[k][k][()] for k in ("f_g", "m_total", "m_bottom", "m_side", "m_drag",
-                                        "mass", "m_1hz", "side_share")}
+                                        "mass", "m_1hz", "side_share", "height")}
         out["scenes"] = json.loads(e.attrs["scenes"])
         out["protocols"] = [p.decode() for p in e["f_g"]["protocol_names"][()]]
         out["seeds"] = e["f_g"]["seed"][()].tolist()

@@ -236,8 +236,10 @@ def _save(sim):
 
 
 def _restore(sim, state):
+    # copies: the engine moves its arrays in place, and a rejected step must not reach the
+    # saved state (backtracking restores it again for the next fraction)
     for k, v in state.items():
-        setattr(sim, k, v)
+        setattr(sim, k, v.copy())
 
 
 def _newton(sim, tol, max_iter, info, verbose=False):
@@ -346,7 +348,7 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
     # and the linear response has none: the static state is the one the springs balance
     rolling = (sim.material.get("rolling_friction"), sim.wall_material.get("rolling_friction"))
     sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
-    res = np.inf
+    res = last = np.inf
     aim = max(tol, newton_start)
     for _ in range(rounds):
         info["rounds"] += 1
@@ -361,7 +363,13 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
             print(f"  FIRE: {steps} steps, residual {res:.3e}, {int((~touch).sum())} without contact")
         if res <= tol and touch.all():
             break
-        if res < newton_start and touch.all():
+        # Newton once the minimiser is close, or when a whole round gained less than 2×: a
+        # stalled minimiser (a grain's torque pinned just above `newton_start`, seen on a
+        # poured 250-grain cup: 1.7 M steps at 1.08e-3) is left to Newton, whose steps are
+        # accepted only when the residual falls
+        stalled = res > 0.5 * last
+        last = res
+        if (res < newton_start or stalled) and touch.all():
             res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
             if res <= tol and touch.all():
                 break

@@ -68,7 +68,8 @@ def test_local_cluster_external_scheduler_and_cache_agree(tmp_path, dask_cluster
     remote = ensemble(SCENES, ["pour"], [1], freq_hz=FREQ, cache=tmp_path / "b",
                       scheduler=dask_cluster)
     assert remote.computed == 2
-    for k in ("f_g", "m_total", "m_bottom", "m_side", "m_drag", "mass", "m_1hz", "side_share"):
+    for k in ("f_g", "m_total", "m_bottom", "m_side", "m_drag", "mass", "m_1hz", "side_share",
+              "height"):
         assert np.array_equal(getattr(local, k), getattr(remote, k)), k
     # a rerun on the first cache computes nothing and gives the same file contents
     again = ensemble(SCENES, ["pour"], [1], freq_hz=FREQ, cache=tmp_path / "a",
@@ -83,6 +84,11 @@ def test_local_cluster_external_scheduler_and_cache_agree(tmp_path, dask_cluster
         scene = Member(sc).build()
         assert local.mass[i, 0, 0] == pytest.approx(scene.n_particles * scene.grain_mass,
                                                     rel=1e-12)
+        # the fill depth L = 2 z̄: the grains' volume over π R² L is a random packing's
+        # fraction (a loose one of a few grains per diameter: 0.45–0.64)
+        volume = np.sum(4 / 3 * np.pi * scene.radii**3)
+        phi = volume / (np.pi * sc["cup_radius"] ** 2 * local.height[i, 0, 0])
+        assert 0.45 < phi < 0.64, phi
 
 
     _opens_in_silx(tmp_path / "a.h5")
