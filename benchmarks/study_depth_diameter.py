@@ -135,25 +135,31 @@ def figure(path, groups):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(9.5, 3.8))
+    fig, axes = plt.subplots(2, 2, figsize=(9.5, 6.4), sharex="col")
     for rows, mark, name in groups:
-        dep = [r for r in rows if r["series"] == "depth"]
-        dia = [r for r in rows if r["series"] == "diameter"]
-        for ax, rs, xkey, scale in ((axes[0], dep, "L", 100), (axes[1], dia, "D", 100)):
+        for col, series, xkey in ((0, "depth", "L"), (1, "diameter", "D")):
+            rs = [r for r in rows if r["series"] == series]
             if not rs:
                 continue
-            x = [r[xkey][0] * scale if xkey == "L" else r["D"] * scale for r in rs]
-            for key, face, lab in (("v_s", None, "smoothed f_g"), ("v", "none", "peak of |M̃|")):
-                ax.errorbar(x, [r[key][0] for r in rs], yerr=[r[key][1] for r in rs],
-                            fmt=mark, mfc=face, capsize=3, label=f"{name}, {lab}")
-    axes[0].set_xlabel("fill depth L (cm)   [D = 2.54 cm]")
-    axes[1].set_xlabel(f"cup diameter D (cm)   [L = {DIAMETER_SERIES_DEPTH * 100:.2f} cm]")
-    for ax in axes:
+            x = [100 * (r["L"][0] if xkey == "L" else r["D"]) for r in rs]
+            for row, (keys, unit) in enumerate(((("v_s", "v"), 1.0), (("f_s", "f_g"), 1e-3))):
+                for key, face, lab in zip(keys, (None, "none"), ("smoothed f_g", "peak of |M̃|"),
+                                          strict=True):
+                    axes[row, col].errorbar(x, [r[key][0] * unit for r in rs],
+                                            yerr=[r[key][1] * unit for r in rs], fmt=mark,
+                                            mfc=face, capsize=3, label=f"{name}, {lab}")
+    axes[1, 0].set_xlabel("fill depth L (cm)   [D = 2.54 cm]")
+    axes[1, 1].set_xlabel(f"cup diameter D (cm)   [L = {DIAMETER_SERIES_DEPTH * 100:.2f} cm]")
+    for ax in axes[0]:
         ax.set_ylabel("v = 4 L f_g (m/s)")
         ax.axhspan(100, 300, color="0.9", zorder=0, label="paper: 100–300 m/s")
-        ax.legend(fontsize=7)
-    fig.suptitle("Effective sound speed of poured DEM cups (mean ± s.d. of the fillings; "
-                 "paper Fig. depthdep)", fontsize=9)
+    for ax in axes[1]:
+        ax.set_ylabel("f_g (kHz)")
+    for ax in axes.ravel():
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    fig.suptitle("Poured DEM cups, one grain size (mean ± s.d. of the fillings; paper Fig. "
+                 "depthdep, Eq. res)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
