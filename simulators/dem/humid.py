@@ -52,15 +52,11 @@ from pathlib import Path
 import numpy as np
 
 from analysis.paper import DRY_F_G_HZ
+from simulators.dem.blas_threads import single_thread_blas
 from simulators.dem.medium import cache_dir, default_packing
 from simulators.dem.packing import Packing
-from simulators.dem.response import (
-    ReducedModel,
-    _orth_extend,
-    _packing_key,
-    _single_thread_blas,
-    linear_response,
-)
+from simulators.dem.reduced_model import ReducedModel, orth_extend
+from simulators.dem.response_cache import linear_response, packing_key
 from simulators.glovebox import HOUR
 from simulators.media import Medium
 
@@ -155,7 +151,7 @@ class _Pencil:
             Z, eye = np.zeros((r, r)), np.eye(r)
             Amat = np.block([[Z, eye], [-Minv @ self.K, -Minv @ self.B]])
             F = np.concatenate([np.zeros(r), Minv @ self.rom["b"]])
-            with _single_thread_blas():
+            with single_thread_blas():
                 lam, X = np.linalg.eig(Amat)
                 c = np.linalg.solve(X, F)
             self.modal = (lam, c * (self.rom["b"] @ X[:r]))
@@ -167,7 +163,7 @@ class _Pencil:
         if self.modal is None and self.solves + om.size <= _SOLVES_BEFORE_MODAL:
             self.solves += om.size
             br = self.rom["b"].astype(complex)
-            with _single_thread_blas():
+            with single_thread_blas():
                 y = [np.linalg.solve(self.K - 1j * w * self.B - w**2 * self.rom["M"], br)
                      for w in om]
             return om**2 * (np.array(y) @ self.rom["b"]) if om.size else np.zeros(0, complex)
@@ -383,7 +379,7 @@ class HumidDEM:
             for w in shifts:
                 sh = complex(w) * (1 + 0.05j)      # a little above the axis (cf. ReducedModel)
                 X = ReducedModel._arnoldi(state, sh, self.design["steps"], False)
-                V = _orth_extend(V, np.hstack([X.real, X.imag]))
+                V = orth_extend(V, np.hstack([X.real, X.imag]))
             if not quiet:
                 log.info("  state %d/%d: basis %d", j + 1, len(states), V.shape[1])
         return V
@@ -404,7 +400,7 @@ class HumidDEM:
             return 0.5 * (new + new.T)
 
         prev = previous or {"Kc": [None] * len(self.K), "M": None, "Bd": None}
-        with _single_thread_blas():
+        with single_thread_blas():
             Kc = np.array([block(K, old) for K, old in zip(self.K, prev["Kc"], strict=True)])
             return {"Kc": Kc, "M": block(s.M, prev["M"]), "Bd": block(s.Bd, prev["Bd"]),
                     "b": V.T @ s.b}
@@ -423,7 +419,7 @@ class HumidDEM:
 
     def _key(self, states, n_train):
         props = np.array([[float(np.asarray(s[k])) for k in sorted(s)] for s in states])
-        blob = json.dumps({"packing": _packing_key(self.packing),
+        blob = json.dumps({"packing": packing_key(self.packing),
                            "params": self.system.params.__dict__, "classes": self.n_classes,
                            "seed": self.seed, "f_dry": self.dry_f_g_hz, "band": self.band_hz,
                            "design": [n_train, N_CHECK, CHECK_POINTS, self.design, FIT_POINTS],

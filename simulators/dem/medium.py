@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from simulators.dem.response import ReducedModel, linear_response
+from simulators.dem.reduced_model import ReducedModel
+from simulators.dem.response_cache import linear_response, packing_key
 
 try:  # the rig's medium base class (scalar caching), when present
     from simulators.media import Medium as _Base
@@ -103,9 +104,7 @@ class DEMMedium(_Base):
 
     # -------------------------------------------------------------- model
     def _key(self):
-        from simulators.dem.response import _packing_key
-
-        blob = json.dumps({"packing": _packing_key(self.packing),
+        blob = json.dumps({"packing": packing_key(self.packing),
                            "params": self.system.params.__dict__, "band": self.band_hz,
                            "n": self.n_candidates, "tol": self.rom_tol, "rom": 2}, sort_keys=True,
                           default=str)

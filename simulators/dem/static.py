@@ -45,11 +45,12 @@ import time
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from simulators.dem import config as C
 from simulators.dem.engine import Simulation
-from simulators.dem.response import LinearResponse, ResponseParams, _single_thread_blas
+from simulators.dem.linear_system import LinearResponse
+from simulators.dem.response_params import ResponseParams
+from simulators.dem.sparse_lu import factor
 
 __all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
@@ -213,18 +214,13 @@ class _Tangent:
         K, lr = tangent_stiffness(pk)
         d = K.diagonal()
         self.kbar = float(np.median(d[d > 0])) if np.any(d > 0) else 1.0
-        perm = lr._ordering()
-        A = (K + lam * self.kbar * sp.identity(K.shape[0]))[perm][:, perm].tocsc()
-        with _single_thread_blas():
-            self.lu = spla.splu(A, permc_spec="NATURAL", diag_pivot_thresh=0.01,
-                                options={"SymmetricMode": True})
-        self.perm, self.active, self.n, self.lam = perm, lr.active, pk.n_particles, lam
+        self.lu = factor(K + lam * self.kbar * sp.identity(K.shape[0]), lr._ordering())
+        self.active, self.n, self.lam = lr.active, pk.n_particles, lam
 
     def step(self, F, T, r):
         """(du, dθ) solving K Δq = R, rotations in the scaled coordinates θ' = rθ."""
         R = np.concatenate([F, T / r[:, None]], axis=1).ravel()[self.active]
-        x = np.empty_like(R)
-        x[self.perm] = self.lu.solve(R[self.perm])
+        x = self.lu.solve(R)
         q = np.zeros(6 * self.n)
         q[self.active] = x
         q = q.reshape(self.n, 6)
