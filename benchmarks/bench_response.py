@@ -1,21 +1,23 @@
-"""Linear response of a large packing: reduced-order model vs per-frequency sparse solves.
+"""Linear response of a packing: reduced-order model vs per-frequency sparse solves.
 
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_response.py [--packing cup:10000]
-        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 12] [--moments 40]
-        [--damping local] [--tol 1e-7]
+        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 12] [--moments 24]
+        [--damping local] [--tol 1e-4 1e-6 1e-8]
 
 `--packing` is ``cup:N`` (our engine's cup of N grains, seed 0, poured once and cached: about
-25 min for 10 000 grains) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
+25 min for 10 000 grains), a packing file read by `Packing.load` (``*.h5``, e.g. the committed
+``tests/data/cup500.h5``) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
 contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then
 
-- ROM: the greedy rational Krylov model over `n-freq` log-spaced frequencies (build time,
-  number of shifts = sparse factorisations, basis size, evaluation time of all frequencies);
-- direct: sparse LU + solve at `n-ref` of those frequencies (the reference), timed; the time
-  for all `n-freq` is the mean per frequency × `n-freq` (extrapolated, stated as such);
-- the maximum relative error of the ROM against the direct solves, for the total M̃ and its
-  bottom/side split, and the ROM's own estimate.
+- direct: sparse LU + solve at `n-ref` of the `n-freq` log-spaced frequencies (the reference;
+  ``--n-ref 0``: all of them), timed; the time for all `n-freq` is the mean per frequency ×
+  `n-freq` (extrapolated when `n-ref` < `n-freq`, stated as such);
+- for each `--tol`: the reduced model over the `n-freq` frequencies (build time, shifts =
+  sparse factorisations, basis size, evaluation time), its error bound (`ReducedModel.build`)
+  and its true error against the direct solves, relative to |M̃(ω)| at each frequency: time
+  against error in one table, then estimate/true per decade of the band.
 
 CPU time (process time, all threads) is printed beside wall time: the machine is shared.
 """
@@ -23,12 +25,15 @@ CPU time (process time, all threads) is printed beside wall time: the machine is
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
 from simulators.dem import read_lammps_data
+from simulators.dem.packing import Packing
+from simulators.dem.reduced_model import ReducedModel
 from simulators.dem.response import linear_response
 
 
@@ -44,75 +49,98 @@ def _since(t):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--packing", default="cup:10000",
-                    help="cup:N (engine-prepared cup) or a LAMMPS data file")
+                    help="cup:N (engine-prepared cup), a Packing .h5 file or a LAMMPS data file")
     ap.add_argument("--n-freq", type=int, default=1000)
     ap.add_argument("--f-lo", type=float, default=100.0)
     ap.add_argument("--f-hi", type=float, default=10000.0)
-    ap.add_argument("--n-ref", type=int, default=12)
+    ap.add_argument("--n-ref", type=int, default=12, help="direct solves (0: every frequency)")
     ap.add_argument("--damping", default="local")
-    ap.add_argument("--tol", type=float, default=1e-7)
-    ap.add_argument("--moments", type=int, default=40, help="Arnoldi steps per shift")
+    ap.add_argument("--tol", type=float, nargs="+", default=[1e-6])
+    ap.add_argument("--moments", type=int, default=24, help="Arnoldi steps per shift")
     a = ap.parse_args(argv)
     _rom_vs_direct(a)
     return 0
 
 
-def _rom_vs_direct(a):
-
-    t = _clock()
-    if a.packing.startswith("cup:"):
+def _load(spec):
+    if spec.startswith("cup:"):
         from simulators.dem import cup_scene, prepare
 
-        pk = prepare(cup_scene(int(a.packing[4:]), seed=0))
-        name = f"engine cup, {pk.provenance.get('protocol')}"
-    else:
-        pk = read_lammps_data(a.packing)
-        name = Path(a.packing).name
+        pk = prepare(cup_scene(int(spec[4:]), seed=0))
+        return pk, f"engine cup, {pk.provenance.get('protocol')}"
+    if spec.endswith(".h5"):
+        return Packing.load(spec), Path(spec).name
+    return read_lammps_data(spec), Path(spec).name
+
+
+def _rom_vs_direct(a):
+    t = _clock()
+    pk, name = _load(a.packing)
     sysm = linear_response(pk, damping=a.damping)
     sysm._ordering()
     tw, tc = _since(t)
     print(f"packing {name}: {pk.n_particles} grains, {len(pk.contacts)} pair and "
           f"{len(pk.wall_contacts)} wall contacts, {len(sysm.rattlers)} rattlers; "
-          f"{sysm.n_dof} DOF, nnz(K) {sysm.K0.nnz}; assembly {tw:.1f} s (cpu {tc:.1f} s)")
+          f"{sysm.n_dof} DOF, nnz(K) {sysm.K0.nnz}; assembly {tw:.1f} s (cpu {tc:.1f} s); "
+          f"load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     f = np.geomspace(a.f_lo, a.f_hi, a.n_freq)
     om = 2 * np.pi * f
 
-    t = _clock()
-    rom = sysm.rom(om, tol=a.tol, moments=a.moments, verbose=True)
-    bw, bc = _since(t)
-    t = _clock()
-    res = rom.evaluate(om)
-    ew, ec = _since(t)
-    rom_w, rom_c = bw + ew, bc + ec
-
-    # reference: direct solves at n_ref frequencies, spread over the band
-    idx = np.unique(np.linspace(0, a.n_freq - 1, a.n_ref).round().astype(int))
+    # reference: direct solves at n_ref frequencies spread over the band (or all)
+    n_ref = a.n_freq if a.n_ref <= 0 else min(a.n_ref, a.n_freq)
+    idx = np.unique(np.linspace(0, a.n_freq - 1, n_ref).round().astype(int))
     t = _clock()
     ref = sysm.direct(om[idx])
     dw, dc = _since(t)
     per_w, per_c = dw / len(idx), dc / len(idx)
-    errs = {}
-    for g in ("total", "bottom", "side"):
-        errs[g] = float(np.max(np.abs(res[g][idx] - ref[g]) / np.abs(ref["total"])))
-    resid = max(rom.residual_at(om[i]) for i in idx[:: max(1, len(idx) // 3)])
-
+    extra = "" if len(idx) == a.n_freq else " (extrapolated)"
+    print(f"direct: {len(idx)} frequencies in {dw:.1f} s (cpu {dc:.1f} s): {per_w * 1e3:.1f} ms "
+          f"per frequency; all {a.n_freq}: {per_w * a.n_freq:.1f} s{extra}")
+    print(f"{a.n_freq} frequencies {a.f_lo:g}–{a.f_hi:g} Hz, damping {a.damping!r}, "
+          f"{a.moments} Arnoldi steps per shift; errors relative to |M̃(ω)|, true = direct at "
+          f"{len(idx)} frequencies")
     print()
-    print(f"{a.n_freq} frequencies {a.f_lo:g}–{a.f_hi:g} Hz, damping {a.damping!r}")
-    print(f"{'method':34s} {'wall s':>10s} {'cpu s':>10s} {'max rel err':>12s}")
-    print(f"{'ROM build (' + str(len(rom.shifts)) + ' shifts, basis ' + str(rom.size) + ')':34s} "
-          f"{bw:10.1f} {bc:10.1f}")
-    print(f"{'ROM evaluate ' + str(a.n_freq) + ' freq':34s} {ew:10.3f} {ec:10.3f}")
-    print(f"{'ROM total':34s} {rom_w:10.1f} {rom_c:10.1f} {errs['total']:12.2e}")
-    print(f"{'direct, per frequency (measured)':34s} {per_w:10.1f} {per_c:10.1f} {'(ref)':>12s}")
-    print(f"{'direct x ' + str(a.n_freq) + ' (extrapolated)':34s} {per_w * a.n_freq:10.0f} "
-          f"{per_c * a.n_freq:10.0f}")
+    head = (f"{'tol':>7s} {'shifts':>6s} {'basis':>5s} {'build s':>8s} {'cpu s':>7s} "
+            f"{'eval s':>6s} {'estimate':>9s} {'true':>9s} {'est/true':>17s} {'checks':>8s} "
+            f"{'speed-up':>9s}")
+    print(head)
+    print(f"{'':42s} {'max':>9s} {'max':>9s} {'min':>8s} {'median':>8s} {'ok':>8s} "
+          f"{'wall':>4s} {'cpu':>4s}")
+    bands = []
+    for tol in a.tol:
+        t = _clock()
+        rom = ReducedModel.build(sysm, om, tol=tol, moments=a.moments)
+        bw, bc = _since(t)
+        t = _clock()
+        res = rom.evaluate(om)
+        ew, ec = _since(t)
+        est = rom.estimates[np.searchsorted(rom.candidates.real, om[idx])]
+        true = np.abs(res["total"][idx] - ref["total"]) / np.abs(ref["total"])
+        ratio = est / np.maximum(true, 1e-300)
+        n_ok = sum(err <= e for _, e, err in rom.checks)
+        sw, sc = per_w * a.n_freq / (bw + ew), per_c * a.n_freq / (bc + ec)
+        print(f"{tol:7.0e} {len(rom.shifts):6d} {rom.size:5d} {bw:8.1f} {bc:7.1f} {ew:6.2f} "
+              f"{rom.estimate:9.2e} {true.max():9.2e} {ratio.min():8.2g} {np.median(ratio):8.2g} "
+              f"{n_ok:>4d}/{len(rom.checks):<3d} {sw:4.1f}x {sc:4.1f}x", flush=True)
+        bands.append((tol, est, true))
     print()
-    print(f"speed-up (wall) {per_w * a.n_freq / rom_w:.0f}x, (cpu) {per_c * a.n_freq / rom_c:.0f}x")
-    print(f"max relative error vs direct at {len(idx)} frequencies: total {errs['total']:.2e}, "
-          f"bottom {errs['bottom']:.2e}, side {errs['side']:.2e}; ROM estimate "
-          f"{rom.estimate:.2e}; relative residual ≤ {resid:.2e}")
+    edges = np.geomspace(a.f_lo, a.f_hi, int(round(np.log10(a.f_hi / a.f_lo) * 2)) + 1)
+    print("estimate/true by band (min, median) and the largest true error in it")
+    print(f"{'tol':>7s} " + " ".join(f"{lo:>6.0f}-{hi:<6.0f}Hz{'':6s}"
+                                      for lo, hi in zip(edges[:-1], edges[1:], strict=True)))
+    for tol, est, true in bands:
+        cells = []
+        for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+            sel = (f[idx] >= lo) & (f[idx] <= hi)
+            if not sel.any():
+                cells.append(f"{'-':>21s}")
+                continue
+            r = est[sel] / np.maximum(true[sel], 1e-300)
+            cells.append(f"{r.min():6.1f} {np.median(r):6.0f} {true[sel].max():7.1e}")
+        print(f"{tol:7.0e} " + " ".join(cells))
     M0 = pk.total_mass
     k = int(np.argmax(res["total"].imag))
+    print()
     print(f"static mass {M0 * 1e3:.4f} g; main resonance (max M2) near {f[k]:.0f} Hz, "
           f"M1/M0 at {f[0]:.0f} Hz = {res['total'][0].real / M0:.4f}; side share of M1 at "
           f"{f[0]:.0f} Hz = {res['side'][0].real / res['total'][0].real:.3f}")

@@ -336,7 +336,7 @@ class LinearResponse:
         return float(np.sqrt(np.median(d[ok] / mm[ok]))) if ok.any() else 1.0
 
     # ------------------------------------------------------------ reduced model
-    def rom(self, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, split=False, verbose=False):
+    def rom(self, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, split=False, verbose=False):
         """A rational Krylov reduced model valid over `omega` (kept with the system; see
         `ReducedModel`). Its memory counts in `nbytes` and thus in the cache's bound."""
         om = np.atleast_1d(np.asarray(omega, complex)).ravel()

@@ -48,12 +48,10 @@ DEFAULT_BAND_HZ = (10.0, 40000.0)
 its ring-down contour (sampled at ≥ 25.6 kHz: Nyquist ≥ 12.8 kHz)."""
 
 DEFAULT_ROM_TOL = 1e-5
-"""Default tolerance of the medium's reduced model, relative to max |M̃| over the band (the
-rig's noise floor is ~1e-3). The model's estimate (its change at the last pass) is not a
-bound: on the 5 000-grain cup, against 60 direct solves over 10 Hz–40 kHz, tol 1e-4 gave an
-estimate 8.7e-5 and an error 2.0e-4 of max |M̃|; tol 1e-5 (13 shifts, 73 s) an estimate
-1.4e-6 and an error 6.0e-5 (2.8e-4 of the local |M̃|); on a line 45 rad/s above the axis
-(the ring-down contour) the error was ≤ 1.5e-10."""
+"""Default tolerance of the medium's reduced model (the rig's noise floor is ~1e-3): a bound on
+|M̃_r − M̃| / |M̃| at every candidate frequency (`ReducedModel.build`). The change-based
+estimate it replaces was not one: on the 5 000-grain cup over 10 Hz–40 kHz, tol 1e-5 gave
+an error 6.0e-5 of max |M̃| against 60 direct solves."""
 
 
 def cache_dir():
@@ -106,7 +104,7 @@ class DEMMedium(_Base):
     def _key(self):
         blob = json.dumps({"packing": packing_key(self.packing),
                            "params": self.system.params.__dict__, "band": self.band_hz,
-                           "n": self.n_candidates, "tol": self.rom_tol, "rom": 2}, sort_keys=True,
+                           "n": self.n_candidates, "tol": self.rom_tol, "rom": 3}, sort_keys=True,
                           default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
@@ -134,7 +132,7 @@ class DEMMedium(_Base):
                  self.system.n_dof, *self.band_hz)
         # a one-off build (minutes for 5 000 grains): a progress bar of its own, with the
         # elapsed time, on a terminal
-        bar = tqdm(total=40, desc="DEM reduced model (once)", unit="shift", leave=False,
+        bar = tqdm(total=60, desc="DEM reduced model (once)", unit="shift", leave=False,
                    disable=not sys.stderr.isatty())
 
         def progress(n, total, change):

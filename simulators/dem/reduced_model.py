@@ -1,7 +1,8 @@
 """Reduced-order model of a linearised packing: rational Krylov projection on a real basis.
 
-Moment matching at a few complex shifts chosen greedily across the band (shift-invert Arnoldi
-on the linearised pencil, one sparse LU per shift), a real orthonormal basis V that contains the
+Moment matching at complex shifts (shift-invert Arnoldi on the linearised pencil, one sparse LU
+per shift) placed by bisection of the band in ln f until an error bound meets the tolerance at
+every requested frequency (`ReducedModel.build`), a real orthonormal basis V that contains the
 rigid translation: the reduced pencil Vᵀ A(ω) V keeps the symmetry M̃(−ω*) = M̃*(ω), passivity
 and stability of the full one, and is evaluated in pole–residue form (paper Eq. `normal`).
 """
@@ -22,7 +23,24 @@ if TYPE_CHECKING:   # the system imports this module to build its models
 __all__ = ["ReducedModel", "orth_extend", "ROM_TOL"]
 
 ROM_TOL = 1e-9
-"""Default stopping tolerance of the greedy rational Krylov model (relative change)."""
+"""Default tolerance of the reduced model: bound on |M̃_r(ω) − M̃(ω)| / |M̃(ω)| at every candidate."""
+
+EST_FLOOR = 1e-12
+"""Smallest error estimate reported: the round-off of the projected and the direct solves
+(measured 1e-15–1e-13 relative on the committed 300- and 500-grain packings)."""
+
+MIN_GAP = 0.01
+"""Narrowest gap between shifts (in ln f) that the bound's refinement splits."""
+
+N_CHECK = 3
+"""Direct check solves of the final model inside the build (`ReducedModel.build`)."""
+"""Direct check solves of the final model inside the build (`ReducedModel.build`)."""
+
+
+def _scale(out):
+    """|M̃(ω)| of outputs by group (rows: ω), floored at 1e-3 of its maximum: the error scale."""
+    tot = np.abs(out.sum(axis=1))
+    return np.maximum(tot, 1e-3 * tot.max() + 1e-300)
 
 
 def orth_extend(V, X, drop=1e-10):
@@ -59,8 +77,9 @@ class ReducedModel:
     Attributes
     ----------
     shifts : complex expansion points (each one sparse LU)
-    estimate : estimated max relative error over the candidate set (change of the model when
-        the last shift was added, a conservative estimate of the final model's error)
+    estimate : bound on the relative error max_ω |M̃_r − M̃| / |M̃| over the candidates (`build`)
+    estimates : that bound at each candidate (array, the order of `candidates`)
+    checks : the build's direct check solves, [(ω, estimate, true relative error)]
     residual : relative residuals ‖A V y − b‖/‖b‖ at sample frequencies (dict ω → value)
     """
 
@@ -72,6 +91,8 @@ class ReducedModel:
     tol: float
     estimate: float = np.inf
     history: list = field(default_factory=list)
+    estimates: np.ndarray | None = None
+    checks: list = field(default_factory=list)
     residual: dict = field(default_factory=dict)
     build_time: float = 0.0
     candidates: np.ndarray | None = None
@@ -87,8 +108,11 @@ class ReducedModel:
         out = {k: getattr(self, k) for k in self._ARRAYS if getattr(self, k) is not None}
         out["shifts"] = np.asarray(self.shifts, complex)
         out["meta"] = np.array([self.lo, self.hi, self.tol, self.estimate, self.build_time])
-        if self.candidates is not None:
-            out["candidates"] = self.candidates
+        for k in ("candidates", "estimates"):
+            if getattr(self, k) is not None:
+                out[k] = getattr(self, k)
+        if self.checks:
+            out["checks"] = np.array(self.checks, complex)
         return out
 
     @classmethod
@@ -96,7 +120,10 @@ class ReducedModel:
         """Rebuild a model written by `to_arrays` on the (re-assembled) `system`."""
         lo, hi, tol, est, bt = np.asarray(arrays["meta"], float)
         rom = cls(system, None, list(np.asarray(arrays["shifts"])), lo, hi, tol, est,
-                  build_time=bt, candidates=arrays.get("candidates"))
+                  build_time=bt, candidates=arrays.get("candidates"),
+                  estimates=arrays.get("estimates"))
+        if "checks" in arrays:
+            rom.checks = [(complex(w), float(e.real), float(t.real)) for w, e, t in arrays["checks"]]
         for k in cls._ARRAYS:
             setattr(rom, k, np.asarray(arrays[k]) if k in arrays else None)
         rom._modal = None
@@ -130,7 +157,7 @@ class ReducedModel:
 
     def nbytes(self):
         """Memory held (bytes): the basis V, the projected matrices and the modal form."""
-        arrays = [self.V, self.candidates] + [getattr(self, k, None) for k in self._ARRAYS]
+        arrays = [self.V, self.candidates, self.estimates] + [getattr(self, k, None) for k in self._ARRAYS]
         arrays += list(getattr(self, "_modal", None) or ())
         return sum(int(a.nbytes) for a in arrays if a is not None)
 
@@ -226,15 +253,32 @@ class ReducedModel:
 
     # construction ----------------------------------------------------------------
     @classmethod
-    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=40, moments=24, lift=0.05,
-              split=False, verbose=False):
-        """Greedy rational Krylov: add Arnoldi vectors of A⁻¹b (and A⁻¹c_g) at the worst points.
+    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, lift=0.05,
+              split=False, verbose=False, n_check=N_CHECK):
+        """Rational Krylov by bisection of the band, until an error bound meets `tol`.
 
-        `omega` are the frequencies the model must serve (the candidate set; complex allowed).
-        The first four shifts are log-spaced over the band; each later pass adds the candidate
-        where the model changed most when the previous shifts were added and, while far from
-        converged, the worst one well apart from it; the loop stops when that change is below
-        `tol` relative to max |M̃| (the estimate reported) or after `max_shifts` shifts.
+        `omega` are the frequencies the model must serve (the candidate set; complex allowed,
+        ordered by |ω| for the gaps below);
+        the error is |M̃_r(ω) − M̃(ω)| / |M̃(ω)| at each of them (|M̃| floored at 1e-3 max |M̃|),
+        of the total M̃ or, with `split`, of every wall group.
+
+        1. Four shifts log-spaced over the band.
+        2. Every gap between neighbouring shifts (in ln f, band edges included) whose estimate
+           exceeds `tol` gets a shift in its middle. Inside a refined gap the estimate is the
+           change Δ(ω) of the model (the middle shift at least halves the error there, so the
+           new error ≤ |Δ|), outside it est + |Δ| (triangle inequality), and everywhere in a
+           pass cut short by `max_shifts`. Gaps narrower than `MIN_GAP` get a shift at their
+           worst point instead. Repeated until est ≤ `tol`.
+        3. A round-off floor: 10 × the difference between the pole–residue and the direct
+           evaluation of the reduced model at sample candidates (at least `EST_FLOOR`).
+        4. `n_check` direct sparse solves, at the largest estimates of distinct gaps; one whose
+           true error exceeds its estimate sends its gap back to step 2 (``checks`` keeps
+           them: (ω, estimate, true error)).
+
+        The bound rests on each refinement at least halving the error inside its gap (true
+        of rational Krylov's geometric convergence once a gap's poles are resolved); a sharp
+        mode that no shift's Krylov space has seen can escape it between checks. Stops early
+        only at `max_shifts` or at the round-off floor, ``estimate`` > `tol` then says so.
         Each shift costs one sparse LU and `moments` solves with it; shifts are lifted by
         `lift`·|Re ω| above the axis.
         """
@@ -246,12 +290,11 @@ class ReducedModel:
         lo, hi = float(om.real.min()), float(om.real.max())
         cand = om[np.linspace(0, om.size - 1, 4000).astype(int)] if om.size > 4000 else om
         s = system
-        V = (s.one / np.linalg.norm(s.one))[:, None]
-        order = np.argsort(np.abs(cand.real))
-        nfirst = min(4, cand.size)
-        planned = list(dict.fromkeys(
-            cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst)))
-        queue, later = planned[0::2], planned[1::2]    # two passes: the second gives a change
+        lnf = np.log(np.abs(cand))
+        goal = max(tol, EST_FLOOR)
+        shifts, sources, history, checks = [], [], [], []
+        basis = [(s.one / np.linalg.norm(s.one))[:, None]]
+        state = {"rom": None, "cur": None}
 
         def shift_for(c):
             # shifts sit a little above the axis (σ = ω(1 + i·lift)), where M̃ is smoother: each
@@ -259,77 +302,118 @@ class ReducedModel:
             # on the 1 000-grain cup, tol 1e-7: basis 544 vs 633 at lift 0.05 vs 0)
             return complex(c) + 1j * lift * abs(complex(c).real)
 
-        shifts, sources, history = [], [], []
-        prev = None
-        est = np.inf
-        rom = None
-        mask_near = np.zeros(cand.size, bool)
-        diff = np.ones(cand.size)
-        n_in_model = 0
-        while queue and len(shifts) < max_shifts:
-            size_before = V.shape[1]
-            while queue and len(shifts) < max_shifts:      # one pass: its batch of shifts
-                c = queue.pop(0)
+        def add(points):
+            """Arnoldi vectors at `points` into the basis; the new model's change (relative)."""
+            for c in points:
                 sh = shift_for(c)
                 if s.params.relax:      # raw Taylor moments: ill-conditioned beyond ~8
                     X = cls._moments(s, sh, min(moments, 8), split)
                 else:
                     X = cls._arnoldi(s, sh, moments, split)
-                V = orth_extend(V, np.hstack([X.real, X.imag]))
+                basis[0] = orth_extend(basis[0], np.hstack([X.real, X.imag]))
                 shifts.append(sh)
                 sources.append(c)
-                mask_near |= np.isclose(cand, c, rtol=1e-12, atol=0)
-            if rom is not None and V.shape[1] == size_before:
-                # nothing new at these shifts (their Krylov space is in V already): the model
-                # did not change, which says nothing about convergence; skip their neighbours
-                for c in sources[n_in_model:]:
-                    mask_near |= np.abs(cand - c) <= 0.02 * abs(c)
-                d = np.where(mask_near, -1, diff)
-                if d.max() < 0:
-                    break
-                queue.append(cand[int(np.argmax(d))])
-                n_in_model = len(shifts)
-                continue
-            last = rom
+            last, prev = state["rom"], state["cur"]
+            if last is not None and basis[0].shape[1] == last.size:
+                return np.zeros(cand.size)      # their Krylov spaces were in the basis already
             rom = cls(s, None, list(shifts), lo, hi, tol)
-            n_in_model = len(shifts)
-            rom.V = V
+            rom.V = basis[0]
             rom._project(previous=last)
             cur = rom._outputs_from_states(cand, modal=True)
-            if prev is not None:
-                scale = np.max(np.abs(cur.sum(axis=1))) + 1e-300
-                if split:       # every group must converge
-                    diff = np.abs(cur - prev).max(axis=1) / scale
-                else:           # the total M̃ (the groups are one-sided without their vectors)
-                    diff = np.abs(cur.sum(axis=1) - prev.sum(axis=1)) / scale
-                est = float(diff.max())
-                history.append((len(shifts), V.shape[1], est))
-                if callable(verbose):   # a progress callback f(shifts, max_shifts, change)
-                    verbose(len(shifts), max_shifts, est)
-                elif verbose:
-                    print(f"  shift {len(shifts)}: basis {V.shape[1]}, change {est:.2e}, "
-                          f"{time.perf_counter() - t0:.0f} s", flush=True)
-                if est < tol:
+            state["rom"], state["cur"] = rom, cur
+            if prev is None:
+                return np.full(cand.size, np.inf)
+            if split:       # every group must converge
+                return np.abs(cur - prev).max(axis=1) / _scale(cur)
+            return np.abs(cur.sum(axis=1) - prev.sum(axis=1)) / _scale(cur)
+
+        def gaps():
+            """(lo, hi) in ln f of the intervals between neighbouring shifts and band edges."""
+            e = np.log(np.r_[np.abs(cand).min(), sorted(abs(c) for c in sources),
+                             np.abs(cand).max()])
+            return list(zip(e[:-1], e[1:], strict=True))
+
+        order = np.argsort(np.abs(cand.real))
+        nfirst = min(4, cand.size)
+        est = add(dict.fromkeys(cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]]
+                                for k in range(nfirst)))
+        while True:
+            if est.max() <= goal:
+                est = np.maximum(est, cls._roundoff(state["rom"], cand))
+                if est.max() > goal:
+                    break               # the round-off floor: more shifts cannot help
+                checks = cls._checks(state["rom"], cand, est, sources, n_check)
+                failed = [w for w, e, err in checks if err > e]
+                if not failed:
                     break
-            if prev is None and later:
-                queue, later, prev = later, [], cur
-                continue
-            # the worst point, and (while far from converged) the worst one well apart
-            d = np.where(mask_near, -1, diff)
-            k1 = int(np.argmax(d))
-            queue.append(cand[k1])
-            if est > 1e3 * tol:
-                far = np.abs(np.log(np.abs(cand.real) / abs(cand[k1].real))) > 0.15
-                d2 = np.where(far, d, -1)
-                if d2.max() > 1e-2 * d[k1]:
-                    queue.append(cand[int(np.argmax(d2))])
-            prev = cur
+                for w in failed:            # its gap is refined again
+                    lw = np.log(abs(w))
+                    for a, b in gaps():
+                        if a <= lw <= b:
+                            est[(lnf >= a) & (lnf <= b)] = np.inf
+            if len(shifts) >= max_shifts:
+                break
+            todo = []               # (middle, the gap's candidates), worst gaps first
+            for a, b in gaps():
+                inside = (lnf >= a) & (lnf <= b)
+                if b - a < MIN_GAP or not inside.any() or est[inside].max() <= goal:
+                    continue
+                k = np.flatnonzero(inside)[np.argmin(np.abs(lnf[inside] - (a + b) / 2))]
+                todo.append((est[inside].max(), cand[k], inside))
+            if not todo:            # only narrow gaps left: a shift at the worst point itself
+                k = int(np.argmax(est))
+                if np.any(np.abs(np.asarray(sources) - cand[k]) <= 1e-12 * abs(cand[k])):
+                    break           # a shift already: nothing more to add
+                todo = [(est[k], cand[k], np.abs(lnf - lnf[k]) <= MIN_GAP)]
+            complete = len(todo) <= max_shifts - len(shifts)
+            todo = sorted(todo, key=lambda g: -g[0])[:max_shifts - len(shifts)]
+            # a truncated pass (at `max_shifts`) leaves worse gaps beside refined ones, whose
+            # error need not halve: the triangle inequality only
+            refined = np.any([g[2] for g in todo], axis=0) & complete
+            d = add([g[1] for g in todo])
+            est = np.maximum(np.where(refined, d, est + d), EST_FLOOR)
+            history.append((len(shifts), basis[0].shape[1], float(est.max())))
+            if callable(verbose):   # a progress callback f(shifts, max_shifts, estimate)
+                verbose(len(shifts), max_shifts, float(est.max()))
+            elif verbose:
+                print(f"  shift {len(shifts)}: basis {basis[0].shape[1]}, estimate "
+                      f"{est.max():.2e}, {time.perf_counter() - t0:.0f} s", flush=True)
+        rom = state["rom"]
         rom.shifts = list(shifts)       # every factorisation made (some may add nothing)
-        rom.estimate = est
+        rom.estimates = est
+        rom.estimate = float(est.max())
+        rom.checks = checks
         rom.history = history
         rom.candidates = cand
         rom.build_time = time.perf_counter() - t0
         return rom
+
+    @staticmethod
+    def _roundoff(rom, cand, n=64):
+        """Round-off floor of the model: 10 × max |pole–residue − direct reduced solve| /
+        |M̃| at `n` candidates spread over the set (at least `EST_FLOOR`)."""
+        k = np.unique(np.linspace(0, cand.size - 1, min(n, cand.size)).round().astype(int))
+        modal = rom._outputs_from_states(cand[k], modal=True)
+        solve = rom._outputs_from_states(cand[k], modal=False)
+        diff = np.abs(modal - solve).max(axis=1) / _scale(solve)
+        return max(EST_FLOOR, 10 * float(diff.max()))
+
+    @staticmethod
+    def _checks(rom, cand, est, sources, n):
+        """Direct solves at `n` candidates: the largest estimate of each gap between shifts,
+        the largest first. Returns [(ω, estimate, true relative error of the total M̃)]."""
+        if n <= 0:
+            return []
+        lnf = np.log(np.abs(cand))
+        gap = np.searchsorted(np.sort(np.log(np.abs(np.asarray(sources)))), lnf)
+        best = {}
+        for k in np.argsort(est)[::-1]:
+            best.setdefault(int(gap[k]), int(k))
+        picks = sorted(best.values(), key=lambda k: -est[k])[:n]
+        w = cand[picks]
+        ref = rom.system.direct(w)["total"]
+        err = np.abs(rom.evaluate(w)["total"] - ref) / np.abs(ref)
+        return [(complex(w[i]), float(est[k]), float(err[i])) for i, k in enumerate(picks)]
 
     @staticmethod
     def _arnoldi(s, sh, steps, split):

@@ -33,9 +33,10 @@ global damping force (K_iw = −iω B_w for every grain, §`sec:simulations`).
 
 Solvers: `method="direct"` factorises A(ω) (scipy.sparse.linalg.splu) at each ω — the
 reference; `method="rom"` builds a reduced-order model by rational Krylov projection (moment
-matching at a few complex shifts chosen greedily across the band, a real orthonormal basis that
-contains the rigid translation 1): the reduced pencil keeps the symmetry M̃(−ω*) = M̃*(ω),
-passivity and stability of the full one, and is evaluated in pole–residue form (Eq. `normal`).
+matching at complex shifts placed by bisection of the band until an error bound meets the
+tolerance, a real orthonormal basis that contains the rigid translation 1): the reduced pencil
+keeps the symmetry M̃(−ω*) = M̃*(ω), passivity and stability of the full one, and is evaluated
+in pole–residue form (Eq. `normal`).
 
 Rattlers and floppy modes: grains with no contact are taken out of the matrices and added in
 closed form (m b/(b − iωm), b their drag coefficient); rotations that no contact couples are
@@ -84,7 +85,8 @@ def effective_mass(packing, omega, *, damping="local", split=False, method="auto
     method : {"auto", "direct", "rom"}
         Per-frequency sparse LU (reference), the reduced model, or direct for ≤ 8 points.
     rom_tol : float
-        Tolerance of the reduced model (relative change on the candidate frequencies).
+        Tolerance of the reduced model: its error bound, |ΔM̃(ω)| / |M̃(ω)| at every
+        frequency of `omega`, is at most this (`ReducedModel.build`).
     **params
         Further `ResponseParams` fields (restitution, beta, drag_rate, air, sliding, ...).
 

@@ -114,7 +114,8 @@ def test_granular_dem_scene_through_the_drivers(packing, tmp_path, monkeypatch):
 
 def test_reduced_model_build_reports_progress(packing):
     """The one-off build calls its progress callback once per pass, the shift count growing,
-    the last change below the tolerance (the estimate the model reports)."""
+    the estimate down to the tolerance (the bound the model reports, with its round-off
+    floor)."""
     calls = []
     system = linear_response(packing, beta=0.2)  # (beta 0.1: a cached system with its model)
     w = 2 * np.pi * np.geomspace(500.0, 40000.0, 60) + 0j
@@ -122,5 +123,5 @@ def test_reduced_model_build_reports_progress(packing):
                                                                                  change)))
     assert calls, "no progress reported"
     shifts = [n for n, _, _ in calls]
-    assert shifts == sorted(shifts) and all(t == 40 for _, t, _ in calls)
-    assert calls[-1][2] == rom.estimate < 1e-8
+    assert shifts == sorted(shifts) and all(t == 60 for _, t, _ in calls)
+    assert calls[-1][2] <= rom.estimate < 1e-8

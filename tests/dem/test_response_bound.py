@@ -1,0 +1,52 @@
+"""The reduced model's error bound (`ReducedModel.build`): the tolerance asked is the one got.
+
+On the committed 500-grain cup through its main resonance (100 Hz–10 kHz, 300 frequencies,
+|M̃| from 3.2 M₀ at the peak down to 0.16 M₀), against direct sparse solves at every 10th
+frequency, errors relative to |M̃(ω)|. The change-based estimate this replaces reported
+3.8e-7 for a true error of 8.5e-6 here (tol 1e-6, 1 000 frequencies).
+"""
+
+import numpy as np
+import pytest
+from committed import committed_packing
+
+from simulators.dem.reduced_model import ReducedModel
+from simulators.dem.response import linear_response
+
+OMEGA = 2 * np.pi * np.geomspace(100.0, 1e4, 300)
+CHECKED = np.arange(0, OMEGA.size, 10)
+
+
+@pytest.fixture(scope="module")
+def cup():
+    sysm = linear_response(committed_packing("cup500"))
+    return sysm, sysm.direct(OMEGA[CHECKED])["total"]
+
+
+def _estimate_and_true(cup, **kw):
+    sysm, ref = cup
+    rom = ReducedModel.build(sysm, OMEGA, **kw)
+    true = np.abs(rom.evaluate(OMEGA)["total"][CHECKED] - ref) / np.abs(ref)
+    print(f"\n{kw}: {len(rom.shifts)} shifts, basis {rom.size}, estimate {rom.estimate:.2e}, "
+          f"true max {true.max():.2e}, min estimate/true {np.min(rom.estimates[CHECKED] / true):.3g}")
+    return rom, rom.estimates[CHECKED], true
+
+
+def test_asking_1e6_delivers_1e6_and_the_estimate_bounds_the_error(cup):
+    """Measured: estimate 6.8e-7 ≤ tol, true max 7.4e-13, estimate/true ≥ 7.8 at every
+    checked frequency; the build's own three check solves pass (error ≤ their estimate)."""
+    rom, est, true = _estimate_and_true(cup, tol=1e-6)
+    assert rom.estimate <= 1e-6
+    assert true.max() <= 1e-6
+    assert np.all(est >= true)
+    assert len(rom.checks) == 3 and all(t <= e for _, e, t in rom.checks)
+
+
+def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
+    """A model cut short at 11 shifts of 6 Arnoldi steps (error ~1e-3, far from converged)
+    still reports an estimate above its true error everywhere: measured estimate 0.21, true
+    max 3.6e-3, estimate/true ≥ 8.6 (6.3 over all 1 000 frequencies of the benchmark band).
+    Without the rule for a pass cut short the ratio was 0.55 there."""
+    rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=11, moments=6)
+    assert rom.estimate > 1e-6 and true.max() > 1e-5      # stopped early, and says so
+    assert np.all(est >= true)
