@@ -10,6 +10,7 @@ and stability of the full one, and is evaluated in pole–residue form (paper Eq
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -378,6 +379,10 @@ class ReducedModel:
             elif verbose:
                 print(f"  shift {len(shifts)}: basis {basis[0].shape[1]}, estimate "
                       f"{est.max():.2e}, {time.perf_counter() - t0:.0f} s", flush=True)
+        if est.max() > goal:
+            why = "max_shifts" if len(shifts) >= max_shifts else "the round-off floor"
+            warnings.warn(f"reduced model: error bound {est.max():.1e} above tol {tol:.1e} after "
+                          f"{len(shifts)} shifts ({why})", RuntimeWarning, stacklevel=3)
         rom = state["rom"]
         rom.shifts = list(shifts)       # every factorisation made (some may add nothing)
         rom.estimates = est

@@ -4,8 +4,9 @@
 and keeps it, with the reduced models built on it, in a least-recently-used cache whose bound
 is the memory held (`LinearResponse.nbytes`: sparse matrices, output vectors, every reduced
 model's basis and projected matrices), not a number of entries. Measured: the committed
-500-grain cup holds 2.4 MB, 17 MB with its 100 Hz–10 kHz model (basis 2 996 × 297); the basis
-alone is n_DOF × r × 8 bytes, ~0.5 GB for 10 000 grains (60 k DOF) and r ≈ 1 000.
+500-grain cup holds 2.4 MB, 29 MB with its 100 Hz–10 kHz model at tol 1e-6 (basis 2 996 × 430,
+10 MB; the rest its modal form); the basis is n_DOF × r × 8 bytes, ~0.5 GB for 10 000 grains
+(60 k DOF) and r ≈ 1 000.
 """
 
 from __future__ import annotations

@@ -47,6 +47,7 @@ def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
     still reports an estimate above its true error everywhere: measured estimate 0.21, true
     max 3.6e-3, estimate/true ≥ 8.6 (6.3 over all 1 000 frequencies of the benchmark band).
     Without the rule for a pass cut short the ratio was 0.55 there."""
-    rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=11, moments=6)
+    with pytest.warns(RuntimeWarning, match="error bound"):
+        rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=11, moments=6)
     assert rom.estimate > 1e-6 and true.max() > 1e-5      # stopped early, and says so
     assert np.all(est >= true)
