@@ -336,8 +336,8 @@ class ReducedModel:
 
         order = np.argsort(np.abs(cand.real))
         nfirst = min(4, cand.size)
-        est = add(dict.fromkeys(cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]]
-                                for k in range(nfirst)))
+        est = add(list(dict.fromkeys(
+            cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst))))
         while True:
             if est.max() <= goal:
                 est = np.maximum(est, cls._roundoff(state["rom"], cand))
@@ -354,7 +354,7 @@ class ReducedModel:
                             est[(lnf >= a) & (lnf <= b)] = np.inf
             if len(shifts) >= max_shifts:
                 break
-            todo = []               # (middle, the gap's candidates), worst gaps first
+            todo = []               # (its largest estimate, middle, candidates) of each gap
             for a, b in gaps():
                 inside = (lnf >= a) & (lnf <= b)
                 if b - a < MIN_GAP or not inside.any() or est[inside].max() <= goal:
