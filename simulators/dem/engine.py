@@ -403,12 +403,29 @@ class Simulation:
         """`safety` / ω_max of the contact network at its current overlaps (s), ω_max bounded
         from above by `kernels.max_contact_rate`; inf without contacts."""
         k = self._kernels()
-        w2 = k.max_contact_rate(self.x, self.r, self.m, self.inv_i, self.off, self.nbr,
+        w2 = k.max_contact_rate(self.x, self.r, self.m, 1.0 / self.inertia, self.off, self.nbr,
                                 self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
                                 self.boff, self.E_star, self.G_star, self.E_star_w,
                                 self.G_star_w, self.material["friction"],
                                 self.wall_material["friction"])
         return safety / math.sqrt(w2) if w2 > 0 else math.inf
+
+    def contact_rates(self):
+        """Per grain, the bound of its squared contact frequency (1/s², `kernels.contact_rates`,
+        with the true masses): the largest bounds ω²_max; 0 for a grain without contacts."""
+        k = self._kernels()
+        return k.contact_rates(self.x, self.r, self.m, 1.0 / self.inertia, self.off, self.nbr,
+                               self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody, self.boff,
+                               self.E_star, self.G_star, self.E_star_w, self.G_star_w,
+                               self.material["friction"], self.wall_material["friction"])
+
+    def scale_masses(self, factor=None):
+        """Inertial masses and moments × `factor` (n,) for a minimisation (density scaling:
+        the statics, gravity m g included, are unchanged; only the path to rest changes);
+        None restores the true ones."""
+        f = 1.0 if factor is None else np.asarray(factor, float)
+        self.inv_m = 1.0 / (self.m * f)
+        self.inv_i = 1.0 / (self.inertia * f)
 
     def start_local_damping(self, alpha=0.7):
         """Switch `run` to Cundall's local damping (`kernels.run_steps`); `stop_fire` ends it."""

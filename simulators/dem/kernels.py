@@ -676,12 +676,12 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
 
 
 @njit(**_JIT)
-def max_contact_rate(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, boff,
-                     Es, Gs, Esw, Gsw, mu, muw):
-    """An upper bound of ω²_max, the largest squared angular frequency of the contact network
-    at the current overlaps (Gershgorin over each grain's contacts): max_i (2/m_i)
-    Σ_c (k_n + (1 + m_i a²/I_i) k_t), k_n = 2E*√(R*δ), k_t = 8G*√(R*δ) (k_t only with friction).
-    FIRE's largest stable step follows from it (leapfrog: ω dt < 2)."""
+def contact_rates(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, boff,
+                  Es, Gs, Esw, Gsw, mu, muw):
+    """Per grain, the Gershgorin bound of its row of M⁻¹K at the current overlaps:
+    (2/m_i) Σ_c (k_n + (1 + m_i a²/I_i) k_t), k_n = 2E*√(R*δ), k_t = 8G*√(R*δ) (k_t only with
+    friction); its maximum bounds ω²_max of the contact network (`max_contact_rate`). Scaling
+    a grain's mass and inertia by f divides its row by f (the bound holds for any masses)."""
     n = x.shape[0]
     nw = wtype.shape[0]
     acc = np.zeros(n)
@@ -717,9 +717,16 @@ def max_contact_rate(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, bo
             kt = 8.0 * Gs * a if mu > 0.0 else 0.0
             acc[i] += kn + kt * (1.0 + m[i] * ri * ri * inv_i[i])
             acc[j] += kn + kt * (1.0 + m[j] * r[j] * r[j] * inv_i[j])
-    best = 0.0
     for i in range(n):
-        v = 2.0 * acc[i] / m[i]
-        if v > best:
-            best = v
-    return best
+        acc[i] *= 2.0 / m[i]
+    return acc
+
+
+@njit(**_JIT)
+def max_contact_rate(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, boff,
+                     Es, Gs, Esw, Gsw, mu, muw):
+    """An upper bound of ω²_max, the largest squared angular frequency of the contact network
+    at the current overlaps: the largest of `contact_rates`. FIRE's largest stable step
+    follows from it (leapfrog: ω dt < 2)."""
+    return contact_rates(x, r, m, inv_i, off, nbr, wtype, wpt, wnrm, wrad, wbody, boff,
+                         Es, Gs, Esw, Gsw, mu, muw).max()

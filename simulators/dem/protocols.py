@@ -164,9 +164,10 @@ def _scale_load(sim, gravity, stiffness):
     sim.gravity = np.asarray(gravity, float).copy()
 
 
-def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step_tol=1e-2,
+def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
           step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
-          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
+          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
+          progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
@@ -199,7 +200,8 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step
     info = []
 
     def minimise(tol, crossings, rounds=1):
-        return settle_static(sim, tol=tol, newton_start=max(tol, 1e-3), rounds=rounds, method=method,
+        return settle_static(sim, tol=tol, newton_start=max(tol, newton_start), rounds=rounds,
+                             method=method,
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 

@@ -41,6 +41,7 @@ It raises `NotStaticError` naming the number that missed.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -50,6 +51,10 @@ import scipy.sparse.linalg as spla
 from simulators.dem import config as C
 from simulators.dem.engine import Simulation
 from simulators.dem.response import LinearResponse, ResponseParams, _single_thread_blas
+
+# density scaling in the minimisers (`fire_relax`): each grain's inertial mass and moment ×
+# f_i = its contact rate / the largest, at least this (0: off)
+MASS_SCALING = 0.05
 
 __all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
@@ -289,7 +294,7 @@ def _loads_residual(sim, w):
 
 
 def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, log=None,
-               method="fire", alpha=0.7):
+               method="fire", alpha=0.7, mass_scaling=MASS_SCALING):
     """Minimise on the running simulation until the largest residual force and torque are
     below `tol` × weight with every grain touching something, or `max_steps`: by Cundall's
     local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``). FIRE's step grows
@@ -307,8 +312,25 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     done = 0
     res = np.inf
     dt0 = sim.dt
+    betas = sim.beta, sim.beta_w
+    if mass_scaling and max_step is None:
+        # the contact dampers η = β√(m* k) are sized for the true masses: explicit at the scaled
+        # ones they would be unstable (η dt/(f m) > 2); the minimiser dissipates instead
+        sim.beta = sim.beta_w = 0.0
     while done < max_steps:
-        if max_step is None:
+        if max_step is None and mass_scaling:
+            rate = sim.contact_rates()
+            top = float(rate.max())
+            big = max(dt0, min(1 / math.sqrt(top), 200 * dt0)) if top > 0 else dt0
+            f = np.clip(rate / top, mass_scaling, 1.0) if top > 0 else np.ones_like(rate)
+            f[rate == 0] = 1.0
+            sim.scale_masses(f)
+            if method == "fire":
+                sim.fire[4] = big
+                sim.fire[3] = min(sim.fire[3], big)
+            else:
+                sim.dt = big
+        elif max_step is None:
             big = max(dt0, min(sim.stable_step(), 200 * dt0))
             if method == "fire":
                 sim.fire[4] = big
@@ -322,6 +344,8 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
         if res < tol and sim.grains_without_contact == 0:
             break
     stops = int(sim.fire[7])
+    sim.scale_masses(None)
+    sim.beta, sim.beta_w = betas
     sim.stop_fire()
     sim.dt = dt0
     return done, res, stops
