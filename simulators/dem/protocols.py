@@ -41,7 +41,8 @@ from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-3"  # 2: taken to the static criterion; 3: quasi-static relax, raises
+ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+# 4: density-scaled minimisers, 10 + 5 relax steps, pour settles 20 crossing times
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
@@ -188,6 +189,11 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
        `static_rounds` rounds of `static_crossings` crossing times' worth of steps, then
        Newton).
 
+    The step counts: the stiffening and gravity steps end on their step budget, not on
+    `step_tol` (the largest imbalance stays ~ a weight: a few grains rearrange at each step),
+    and 10 + 5 steps left the final minimisation no longer than 30 + 15 did (poured cups of
+    500 and 1 500 grains: relax 20 → 16 s and 19 → 11 s CPU at 500 grains, two fillings).
+
     A single jump instead (gravity × 0.05 and E × 10 at once) set every contact at 200 times
     the force its load needs: the packing exploded (a poured 300-grain box went from 4.1 to
     1.8 contacts per grain, a third of its grains without any) and took 10⁵–10⁶ steps to
@@ -227,7 +233,7 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     return info
 
 
-def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=100,
+def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=20,
          progress=None):
     """Pour: grains start on a loose jittered lattice (random small velocities) and fall into
     the container at the softened stiffness with strong contact damping (restitution

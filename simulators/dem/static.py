@@ -23,8 +23,11 @@ network couple to the vertical drive; at a static state Σ m g·φ = 0 for every
    local damping (`relax`'s),
    at a step adapted to the contact network, 1/ω_max by `Simulation.stable_step` (under
    gravity the Hertz contacts are far softer than the Rayleigh time the engine's dt is made
-   for: ≈ 10–20 dt), until the imbalance is below ``newton_start`` of the weight and every
-   grain touches something;
+   for: ≈ 10–20 dt), with density scaling (each grain's inertial mass and moment × its own
+   contact rate / the largest, at least ``MASS_SCALING``: lightly loaded grains, whose slow
+   rolling and settling set the pace, move as fast as the step allows; the statics, weight
+   m g included, do not depend on the inertia), until the imbalance is below
+   ``newton_start`` of the weight and every grain touches something;
 2. Newton's method on the engine's own force law: the tangent `tangent_stiffness` — the
    linearised packing's K⁰ + K_geo (`simulators.dem.response.LinearResponse`: Hertz normal,
    Mindlin tangential, rotations, geometric stiffness of the normal forces) plus the load
@@ -301,7 +304,12 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     up to `max_step` × dt, or by default (None) up to 1/ω_max of the contact network at its
     current overlaps (`Simulation.stable_step`, re-evaluated every `chunk` steps): under
     gravity the Hertz contacts are far softer than the Rayleigh time dt is made for (a
-    300-grain box: 1/ω_max ≈ 20 dt). Returns (steps, residual, FIRE stops)."""
+    300-grain box: 1/ω_max ≈ 20 dt). With `mass_scaling` (> 0, the floor of the factor) and
+    the adaptive step, grain k's inertial mass and moment are × f_k = rate_k / max rate
+    (`Simulation.contact_rates`; 1 without contacts), re-evaluated with the step, and the
+    contact dampers are off (sized for the true masses, they would be unstable at f m).
+    Measured on poured cups (`relax`'s final minimisation): 500 grains 175 k → 60 k steps,
+    1 500 grains 359 k → 176 k. Returns (steps, residual, FIRE stops)."""
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
     if method == "fire":
         sim.start_fire(2.0 if max_step is None else max_step)

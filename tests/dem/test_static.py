@@ -148,3 +148,23 @@ def test_scaled_load_keeps_the_grain_at_rest():
     assert F1[0, 2] + 0.05 * M * 9.81 == pytest.approx(0.05 * fn0, rel=1e-9)
     assert F1[0, 0] == pytest.approx(0.05 * F0[0, 0], rel=1e-9)
     assert abs(F0[0, 0]) > 1e-3 * M * 9.81
+
+
+def test_density_scaling_keeps_the_statics_and_the_step():
+    """Density scaling (`fire_relax`): grain k's row of the contact-rate bound is divided by
+    its mass factor f_k, so f_k = rate_k / max rate leaves the bound (and the step) unchanged,
+    while the static forces (weight m g with the true mass) do not depend on f at all."""
+    pk = _floor_grains([R - DELTA, R - 0.25 * DELTA, R + 0.5 * R])  # loaded, light, airborne
+    sim = Simulation.from_packing(pk)
+    rate = sim.contact_rates()
+    assert rate.max() == pytest.approx(sim.stable_step() ** -2, rel=1e-12)
+    assert rate[2] == 0.0 and 0 < rate[1] < rate[0]
+    F0, T0 = sim.static_forces()
+    f = np.array([1.0, rate[1] / rate[0], 1.0])
+    sim.scale_masses(f)
+    np.testing.assert_allclose(sim.inv_m * sim.m, 1 / f, rtol=1e-12)
+    F1, T1 = sim.static_forces()
+    np.testing.assert_array_equal(F1, F0)
+    np.testing.assert_array_equal(T1, T0)
+    sim.scale_masses(None)
+    np.testing.assert_allclose(sim.inv_m * sim.m, 1.0, rtol=1e-12)
