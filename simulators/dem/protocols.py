@@ -32,10 +32,12 @@ import math
 import time
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
-from simulators.dem.detect import plane
+from simulators.dem.detect import overlapping_pairs, plane, wall_gap
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
@@ -165,10 +167,117 @@ def _scale_load(sim, gravity, stiffness):
     sim.gravity = np.asarray(gravity, float).copy()
 
 
+def _contact_overlaps(sim, pairs, wall_p, wall_q):
+    """Overlaps and unit normals (pairs i → j; walls into the grain) of the given contacts at
+    the simulation's current positions."""
+    x, r = sim.x, sim.r
+    d = x[pairs[:, 1]] - x[pairs[:, 0]]
+    dist = np.linalg.norm(d, axis=1)
+    ov = np.empty(len(pairs) + len(wall_p))
+    nrm = np.empty((len(ov), 3))
+    ov[:len(pairs)] = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
+    nrm[:len(pairs)] = d / dist[:, None]
+    walls = sim.current_walls()
+    for q in np.unique(wall_q):
+        k = np.nonzero(wall_q == q)[0]
+        gap, n = wall_gap(walls[q], x[wall_p[k]])
+        ov[len(pairs) + k] = r[wall_p[k]] - gap
+        nrm[len(pairs) + k] = n
+    return ov, nrm
+
+
+def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
+    """Pairs and wall contacts overlapping at the current positions that are not among the
+    given ones, with their overlaps at `x_orig` (negative: gaps)."""
+    have = set(map(tuple, pairs.tolist()))
+    pp = overlapping_pairs(sim.x, sim.r)[0]
+    newp = np.array([p for p in pp.tolist() if tuple(p) not in have], np.int64).reshape(-1, 2)
+    d = x_orig[newp[:, 1]] - x_orig[newp[:, 0]]
+    ovp = sim.r[newp[:, 0]] + sim.r[newp[:, 1]] - np.linalg.norm(d, axis=1)
+    haw = set(zip(wall_p.tolist(), wall_q.tolist(), strict=True))
+    wp, wq, ovw = [], [], []
+    for q, wl in enumerate(sim.current_walls()):
+        gap, _ = wall_gap(wl, sim.x)
+        gap0, _ = wall_gap(wl, x_orig)
+        for p in np.nonzero(sim.r - gap > 0)[0].tolist():
+            if (p, q) not in haw:
+                wp.append(p)
+                wq.append(q)
+                ovw.append(sim.r[p] - gap0[p])
+    return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
+
+
+def stiffen_exact(sim, stiffness=1.0, iterations=8):
+    """Stiffen a static packing to `stiffness` in one step, exactly (`relax`).
+
+    Hertz–Mindlin is homogeneous (`_scale_load`): the packing at rest at moduli E is at rest at
+    E' under the same gravity with every overlap δ and Mindlin spring ξ × s = (E/E')^{2/3} and
+    every contact force unchanged. The springs are scaled; the grains are moved to the new
+    overlaps by the least-norm displacement u with n_c·(u_j − u_i) = δ_c − s δ_c for every
+    contact c (walls: n_c·u_p), solved on the contact network (A u = b, u = Aᵀ(AAᵀ)⁻¹b) and
+    iterated on the exact overlaps; a pair (or wall) that the move brings into contact is held
+    at its gap from then on. No grain slides, so no contact — the wall contacts' friction
+    included — is reversed, as stiffening by dynamics does (the packing expands as its
+    overlaps shrink). Returns the largest overlap error left relative to the new overlaps."""
+    pk = sim.to_packing(original_order=False)
+    pc, wc = pk.contacts, pk.wall_contacts
+    pairs = np.asarray(pc.pairs, np.int64).reshape(-1, 2)
+    wall_p = np.asarray(wc.particle, np.int64)
+    wall_q = np.asarray(wc.wall, np.int64)
+    s = (sim.stiffness_scale / stiffness) ** (2 / 3)
+    ov0, _ = _contact_overlaps(sim, pairs, wall_p, wall_q)
+    scale = float(np.median(ov0)) if len(ov0) else 1.0
+    tp, tw = s * ov0[:len(pairs)], s * ov0[len(pairs):]
+    x_orig = sim.x.copy()
+    _scale_load(sim, sim.gravity.copy(), stiffness)
+    n = len(sim.r)
+    err = 0.0
+    for it in range(iterations + 1):
+        newp, wp, wq, ovp, ovw = _new_contacts(sim, x_orig, pairs, wall_p, wall_q)
+        if len(newp) or len(wp):
+            pairs = np.concatenate([pairs, newp])
+            tp = np.concatenate([tp, ovp])
+            wall_p, wall_q = np.concatenate([wall_p, wp]), np.concatenate([wall_q, wq])
+            tw = np.concatenate([tw, ovw])
+        target = np.concatenate([tp, tw])
+        ov, nrm = _contact_overlaps(sim, pairs, wall_p, wall_q)
+        b = ov - target
+        err = float(np.max(np.abs(b)) / (s * scale)) if len(b) else 0.0
+        if (err < 1e-6 and not len(newp) and not len(wp)) or it == iterations:
+            break
+        m_pair = len(pairs)
+        rows = np.arange(len(b))
+        xyz = np.tile([0, 1, 2], m_pair)
+        vals = np.concatenate([nrm[:m_pair].ravel(), -nrm[:m_pair].ravel(), nrm[m_pair:].ravel()])
+        r_ = np.concatenate([np.repeat(rows[:m_pair], 3), np.repeat(rows[:m_pair], 3),
+                             np.repeat(rows[m_pair:], 3)])
+        cols = np.concatenate([3 * np.repeat(pairs[:, 1], 3) + xyz,
+                               3 * np.repeat(pairs[:, 0], 3) + xyz,
+                               3 * np.repeat(wall_p, 3) + np.tile([0, 1, 2], len(wall_p))])
+        A = sp.csr_matrix((vals, (r_, cols)), shape=(len(b), 3 * n))
+        # least tangential relative motion: Σ_c |(I − n nᵀ)(u_j − u_i)|² (the normals, hence
+        # the force directions, turn by it), subject to A u = b (KKT system)
+        P = np.eye(3)[None] - nrm[:m_pair, :, None] * nrm[:m_pair, None, :]
+        ii, jj = pairs[:, 0], pairs[:, 1]
+        bi = (3 * ii[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), int)
+        bj = (3 * jj[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), int)
+        ci = np.transpose(bi, (0, 2, 1))
+        cj = np.transpose(bj, (0, 2, 1))
+        L = sp.csr_matrix((np.concatenate([P.ravel(), P.ravel(), -P.ravel(), -P.ravel()]),
+                           (np.concatenate([bi.ravel(), bj.ravel(), bi.ravel(), bj.ravel()]),
+                            np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
+                          shape=(3 * n, 3 * n))
+        K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
+        sol = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))
+        sim.x += sol[:3 * n].reshape(n, 3)
+    sim._build()                     # neighbour list at the new positions, springs remapped
+    return err
+
+
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
           step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
           static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
-          progress=None):
+          exact=True, progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
 
     Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
@@ -205,13 +314,17 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     _set_damping(sim, e, 0.0)
     info = []
 
-    def minimise(tol, crossings, rounds=1):
-        return settle_static(sim, tol=tol, newton_start=max(tol, newton_start), rounds=rounds,
+    def minimise(tol, crossings, rounds=1, start=1e-3):
+        return settle_static(sim, tol=tol, newton_start=max(tol, start), rounds=rounds,
                              method=method,
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
     info.append({"soft": minimise(soft_tol, static_crossings)})
+    if exact:
+        info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
+        info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
+        return info
     g0 = sim.gravity.copy()
     mu_w = sim.wall_material["friction"]
     sim.wall_material["friction"] = 0.0
@@ -229,7 +342,7 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
         steps += minimise(step_tol, step_crossings)["steps"]
     info.append({"stiffen_and_ramp_steps": steps})
     sim.gravity = g0.copy()
-    info.append(minimise(static_tol, static_crossings, static_rounds))
+    info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
     return info
 
 
