@@ -44,7 +44,8 @@ from simulators.dem.packing import Packing
 from simulators.dem.static import finish, settle_static
 
 ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
-# 4: density-scaled minimisers, 10 + 5 relax steps, pour settles 20 crossing times
+# 4: density-scaled minimisers, static at the soft moduli then stiffened exactly
+# (`stiffen_exact`), pour settles 20 crossing times
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
@@ -275,38 +276,44 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
 
 
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
-          step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
+          step_crossings=3, restitution=None, soft_tol=0.1 * C.STATIC_FORCE, static_crossings=200,
           static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
-          exact=True, progress=None):
-    """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
+          exact=True, soft_rounds=20, progress=None):
+    """Take the packing to rest at the true stiffness (`simulators.dem.static`).
 
-    Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
-    frictional walls that expansion reverses the wall friction or wedges the packing. And a
-    packing near jamming is far easier to bring to rest soft than stiff (its slowest modes are
-    ∝ √(δ/d) times its fastest): a 300-grain box poured at moduli × 1e-3 is static to 1e-3 of
-    a weight after 25 k steps, the same packing stiffened in one go needed 340 k. So:
+    A packing near jamming is far easier to bring to rest soft than stiff (its slowest modes
+    are ∝ √(δ/d) times its fastest, and a step at moduli × 1e-3 covers ≈ 10 × the time of one
+    at the true moduli: the grains that must still roll or settle get there in fewer steps).
+    So, with ``exact`` (the default):
 
-    1. minimise at the soft moduli (`settle_static`, `method`) to `soft_tol` × the weight;
-    2. make the walls frictionless and, together, lower gravity to `low_gravity` × g and
-       stiffen to the true moduli in `stiffen_steps` geometric steps, the Mindlin springs
-       scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
-       weight (at most `step_crossings` sound-crossing times' worth of steps);
-    3. restore the wall friction (springs from zero) and raise gravity back to g in
-       `ramp_steps` steps, minimised likewise: the column compresses monotonically, as when
-       it was filled, mobilising the wall friction (the Janssen effect);
-    4. minimise to `static_tol` × each grain's weight (`settle_static`: at most
-       `static_rounds` rounds of `static_crossings` crossing times' worth of steps, then
-       Newton).
+    1. minimise at the soft moduli (`settle_static`, `method`, at most `soft_rounds` rounds)
+       to `soft_tol` × each grain's weight: the packing is static there;
+    2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and
+       Mindlin spring × s = soft^{2/3}, every contact force kept, no contact slides);
+    3. minimise to `static_tol` × the weight what the move left (`settle_static`: at most
+       `static_rounds` rounds of `static_crossings` crossing times' worth of steps, Newton
+       from `newton_start`).
 
-    The step counts: the stiffening and gravity steps end on their step budget, not on
-    `step_tol` (the largest imbalance stays ~ a weight: a few grains rearrange at each step),
-    and 10 + 5 steps left the final minimisation no longer than 30 + 15 did (poured cups of
-    500 and 1 500 grains: relax 20 → 16 s and 19 → 11 s CPU at 500 grains, two fillings).
+    Measured (CPU, relax alone, the same poured cups): 500 grains 20 → 2–6 s, the 1 500-grain
+    cup (μ = 0.5, seed 3) 116 → 21 s; the final minimisation 175 k → 11–35 k and 359 k → 38 k
+    steps. The packings keep the soft network (4.40 and 4.45 contacts per grain, against
+    4.2–4.25 stiffened by steps: contacts at the smallest forces open when stiffening by
+    dynamics).
 
-    A single jump instead (gravity × 0.05 and E × 10 at once) set every contact at 200 times
-    the force its load needs: the packing exploded (a poured 300-grain box went from 4.1 to
-    1.8 contacts per grain, a third of its grains without any) and took 10⁵–10⁶ steps to
-    collapse again at the true stiffness.
+    ``exact=False`` stiffens by dynamics instead, quasi-statically: expanding against
+    frictional walls reverses the wall friction or wedges the packing, so after step 1 (to
+    1e-3 of a weight) the walls are made frictionless and, together, gravity is lowered to
+    `low_gravity` × g and the moduli raised in `stiffen_steps` geometric steps, the Mindlin
+    springs scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
+    weight (at most `step_crossings` sound-crossing times' worth of steps); then the wall
+    friction comes back (springs from zero) and gravity is raised back to g in `ramp_steps`
+    steps, minimised likewise (the column compresses monotonically, as when it was filled,
+    mobilising the wall friction: the Janssen effect); then step 3. Its steps end on their
+    step budget, not on `step_tol` (the largest imbalance stays ~ a weight), and 10 + 5 steps
+    left the final minimisation no longer than 30 + 15 did. A single dynamic jump instead
+    (gravity × 0.05 and E × 10 at once) set every contact at 200 times the force its load
+    needs: the packing exploded (a poured 300-grain box went from 4.1 to 1.8 contacts per
+    grain, a third of its grains without any) and took 10⁵–10⁶ steps to collapse again.
     """
     if stiffen_steps < 1 or ramp_steps < 1 or not 0 < low_gravity <= 1:
         raise ValueError("relax: need stiffen_steps ≥ 1, ramp_steps ≥ 1 and 0 < low_gravity ≤ 1")
@@ -320,7 +327,8 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
-    info.append({"soft": minimise(soft_tol, static_crossings)})
+    info.append({"soft": minimise(soft_tol if exact else max(soft_tol, 1e-3), static_crossings,
+                                  soft_rounds if exact else 1)})
     if exact:
         info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
         info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
