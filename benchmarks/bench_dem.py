@@ -132,7 +132,7 @@ print(json.dumps(out, default=float))
 def prep_cups(n, sources, save=None):
     """Prepare the default cup of `n` grains by pour with each tree of `sources`, side by side
     (concurrent subprocesses, so both see the same machine; each compiles its numba kernels
-    first on a tiny cup, not timed); returns per tree the wall and CPU times, steps,
+    first on an 80-grain cup, not timed); returns per tree the wall and CPU times, steps,
     diagnostics and the static report of its packing. `save` keeps the first tree's packing."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
@@ -141,7 +141,7 @@ def prep_cups(n, sources, save=None):
         procs = []
         for k, src in enumerate(sources):
             env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
-            warm = [sys.executable, "-c", PREP_SCRIPT, "30", str(Path(tmp) / f"warm{k}.h5")]
+            warm = [sys.executable, "-c", PREP_SCRIPT, "80", str(Path(tmp) / f"warm{k}.h5")]
             subprocess.run(warm, cwd=src, env=env, check=True, capture_output=True)  # compile
         for k, src in enumerate(sources):
             env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
