@@ -13,7 +13,7 @@ import pytest
 
 from simulators.dem.detect import box_walls
 from simulators.dem.engine import Simulation
-from simulators.dem.protocols import _scale_load
+from simulators.dem.protocols import _scale_load, stiffen_exact
 from simulators.dem.response import linear_response
 from simulators.dem.static import (
     NotStaticError,
@@ -168,3 +168,29 @@ def test_density_scaling_keeps_the_statics_and_the_step():
     np.testing.assert_array_equal(T1, T0)
     sim.scale_masses(None)
     np.testing.assert_allclose(sim.inv_m * sim.m, 1.0, rtol=1e-12)
+
+
+def test_exact_stiffening_of_a_stack():
+    """Two grains stacked on the floor at moduli × 1e-3, at their Hertz overlaps (floor: 2 m g
+    at E*_wall; pair: m g at E*/… with R* = r/2), are stiffened by `stiffen_exact` to the
+    Hertz overlaps at the true moduli, δ ∝ E^{-2/3}: both grains at rest again."""
+    soft = 1e-3
+    e_pair = 1 / (2 * (1 - NU**2) / E)
+
+    def hertz(force, e_star, r_star):
+        return (3 * force / (4 * e_star * math.sqrt(r_star))) ** (2 / 3)
+
+    def heights(scale):
+        d_floor = hertz(2 * M * 9.81, scale * E_W, R)
+        d_pair = hertz(M * 9.81, scale * e_pair, R / 2)
+        return R - d_floor, 3 * R - d_floor - d_pair
+
+    x = np.array([[1.5e-3, 1.5e-3, h] for h in heights(soft)])
+    sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False, stiffness_scale=soft)
+    F, _ = sim.static_forces()
+    assert np.max(np.abs(F)) < 1e-9 * M * 9.81
+    stiffen_exact(sim, 1.0)
+    assert sim.stiffness_scale == 1.0
+    np.testing.assert_allclose(sim.x[:, 2], heights(1.0), rtol=0, atol=1e-6 * DELTA)
+    F, _ = sim.static_forces()
+    assert np.max(np.abs(F)) < 1e-5 * M * 9.81
