@@ -275,10 +275,34 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
     return err
 
 
+def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings):
+    """At fixed moduli: walls frictionless, gravity lowered to `low_gravity` × g in `steps`
+    geometric steps (`_scale_load`), the wall friction back with its springs from zero, and
+    gravity raised back to g in `steps` steps, each step minimised (`relax`). The column then
+    last moved down along the walls, compressed monotonically as when it was filled, and
+    the wall friction holds part of its weight (the Janssen effect). Returns the steps taken."""
+    g0 = sim.gravity.copy()
+    e = sim.stiffness_scale
+    mu_w = sim.wall_material["friction"]
+    sim.wall_material["friction"] = 0.0
+    sim.whist[:] = 0.0
+    done = 0
+    for k in range(1, steps + 1):
+        _scale_load(sim, g0 * low_gravity ** (k / steps), e)
+        done += minimise(tol, crossings)["steps"]
+    sim.wall_material["friction"] = mu_w
+    sim.whist[:] = 0.0
+    for k in range(1, steps + 1):
+        _scale_load(sim, g0 * low_gravity ** (1 - k / steps), e)
+        done += minimise(tol, crossings)["steps"]
+    sim.gravity = g0.copy()
+    return done
+
+
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
           step_crossings=3, restitution=None, soft_tol=0.1 * C.STATIC_FORCE, static_crossings=200,
           static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
-          exact=True, soft_rounds=20, progress=None):
+          exact=True, soft_rounds=20, mobilise=5, progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`).
 
     A packing near jamming is far easier to bring to rest soft than stiff (its slowest modes
@@ -286,19 +310,23 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     at the true moduli: the grains that must still roll or settle get there in fewer steps).
     So, with ``exact`` (the default):
 
-    1. minimise at the soft moduli (`settle_static`, `method`, at most `soft_rounds` rounds)
-       to `soft_tol` × each grain's weight: the packing is static there;
+    1. minimise at the soft moduli (`settle_static`, `method`) to 1e-3 of a weight; then, still
+       soft, mobilise the wall friction (`_gravity_cycle`, `mobilise` steps down to
+       `low_gravity` × g with frictionless walls and back up with friction, each minimised to
+       `step_tol`, at most `step_crossings` crossing times: the Janssen effect; without it the
+       wall friction is whatever the settling left, on the poured 1 500-grain cup a side share
+       of −0.005 against +0.30, and −0.07 on the default 5 000-grain cup); then minimise to
+       `soft_tol` × each grain's weight (at most `soft_rounds` rounds): static there;
     2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and
        Mindlin spring × s = soft^{2/3}, every contact force kept, no contact slides);
     3. minimise to `static_tol` × the weight what the move left (`settle_static`: at most
        `static_rounds` rounds of `static_crossings` crossing times' worth of steps, Newton
        from `newton_start`).
 
-    Measured (CPU, relax alone, the same poured cups): 500 grains 20 → 2–6 s, the 1 500-grain
-    cup (μ = 0.5, seed 3) 116 → 21 s; the final minimisation 175 k → 11–35 k and 359 k → 38 k
-    steps. The packings keep the soft network (4.40 and 4.45 contacts per grain, against
-    4.2–4.25 stiffened by steps: contacts at the smallest forces open when stiffening by
-    dynamics).
+    Measured (CPU, relax alone, the same poured 1 500-grain cup, μ = 0.5, seed 3): 116 s
+    stiffened by 30 + 15 dynamic steps, 31 s so (20 s without the gravity cycle); its final
+    minimisation 359 k → 34 k steps. The packings keep the soft network (4.45 contacts per
+    grain, against 4.25 stiffened by dynamics: contacts at the smallest forces open then).
 
     ``exact=False`` stiffens by dynamics instead, quasi-statically: expanding against
     frictional walls reverses the wall friction or wedges the packing, so after step 1 (to
@@ -327,9 +355,12 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
-    info.append({"soft": minimise(soft_tol if exact else max(soft_tol, 1e-3), static_crossings,
-                                  soft_rounds if exact else 1)})
+    info.append({"soft": minimise(max(soft_tol, 1e-3), static_crossings)})
     if exact:
+        if mobilise:
+            info.append({"mobilise_steps": _gravity_cycle(sim, low_gravity, mobilise, minimise,
+                                                          step_tol, step_crossings)})
+        info.append({"soft_static": minimise(soft_tol, static_crossings, soft_rounds)})
         info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
         info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
         return info
