@@ -44,8 +44,8 @@ from simulators.dem.packing import Packing
 from simulators.dem.static import finish, settle_static
 
 ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
-# 4: density-scaled minimisers, static at the soft moduli then stiffened exactly
-# (`stiffen_exact`), pour settles 20 crossing times
+# 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
+# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
