@@ -308,8 +308,10 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     the adaptive step, grain k's inertial mass and moment are × f_k = rate_k / max rate
     (`Simulation.contact_rates`; 1 without contacts), re-evaluated with the step, and the
     contact dampers are off (sized for the true masses, they would be unstable at f m).
-    Measured on poured cups (`relax`'s final minimisation): 500 grains 175 k → 60 k steps,
-    1 500 grains 359 k → 176 k. Returns (steps, residual, FIRE stops)."""
+    Measured (one filling each): `relax` on a poured 500-grain cup stiffened by 10 + 5 dynamic
+    steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
+    cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE
+    stops)."""
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
     if method == "fire":
         sim.start_fire(2.0 if max_step is None else max_step)
