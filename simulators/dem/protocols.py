@@ -32,16 +32,20 @@ import math
 import time
 
 import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
-from simulators.dem.detect import plane
+from simulators.dem.detect import overlapping_pairs, plane, wall_gap
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-3"  # 2: taken to the static criterion; 3: quasi-static relax, raises
+ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+# 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
+# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 
 
@@ -164,33 +168,180 @@ def _scale_load(sim, gravity, stiffness):
     sim.gravity = np.asarray(gravity, float).copy()
 
 
-def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step_tol=1e-2,
-          step_crossings=3, restitution=None, soft_tol=1e-3, static_crossings=200,
-          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", progress=None):
-    """Take the packing to rest at the true stiffness (`simulators.dem.static`), quasi-statically.
+def _contact_overlaps(sim, pairs, wall_p, wall_q):
+    """Overlaps and unit normals (pairs i → j; walls into the grain) of the given contacts at
+    the simulation's current positions."""
+    x, r = sim.x, sim.r
+    d = x[pairs[:, 1]] - x[pairs[:, 0]]
+    dist = np.linalg.norm(d, axis=1)
+    ov = np.empty(len(pairs) + len(wall_p))
+    nrm = np.empty((len(ov), 3))
+    ov[:len(pairs)] = r[pairs[:, 0]] + r[pairs[:, 1]] - dist
+    nrm[:len(pairs)] = d / dist[:, None]
+    walls = sim.current_walls()
+    for q in np.unique(wall_q):
+        k = np.nonzero(wall_q == q)[0]
+        gap, n = wall_gap(walls[q], x[wall_p[k]])
+        ov[len(pairs) + k] = r[wall_p[k]] - gap
+        nrm[len(pairs) + k] = n
+    return ov, nrm
 
-    Stiffening a packing made at softened moduli makes it expand (its overlaps shrink); against
-    frictional walls that expansion reverses the wall friction or wedges the packing. And a
-    packing near jamming is far easier to bring to rest soft than stiff (its slowest modes are
-    ∝ √(δ/d) times its fastest): a 300-grain box poured at moduli × 1e-3 is static to 1e-3 of
-    a weight after 25 k steps, the same packing stiffened in one go needed 340 k. So:
 
-    1. minimise at the soft moduli (`settle_static`, `method`) to `soft_tol` × the weight;
-    2. make the walls frictionless and, together, lower gravity to `low_gravity` × g and
-       stiffen to the true moduli in `stiffen_steps` geometric steps, the Mindlin springs
-       scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
-       weight (at most `step_crossings` sound-crossing times' worth of steps);
-    3. restore the wall friction (springs from zero) and raise gravity back to g in
-       `ramp_steps` steps, minimised likewise: the column compresses monotonically, as when
-       it was filled, mobilising the wall friction (the Janssen effect);
-    4. minimise to `static_tol` × each grain's weight (`settle_static`: at most
-       `static_rounds` rounds of `static_crossings` crossing times' worth of steps, then
-       Newton).
+def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
+    """Pairs and wall contacts overlapping at the current positions that are not among the
+    given ones, with their overlaps at `x_orig` (negative: gaps)."""
+    have = set(map(tuple, pairs.tolist()))
+    pp = overlapping_pairs(sim.x, sim.r)[0]
+    newp = np.array([p for p in pp.tolist() if tuple(p) not in have], np.int64).reshape(-1, 2)
+    d = x_orig[newp[:, 1]] - x_orig[newp[:, 0]]
+    ovp = sim.r[newp[:, 0]] + sim.r[newp[:, 1]] - np.linalg.norm(d, axis=1)
+    haw = set(zip(wall_p.tolist(), wall_q.tolist(), strict=True))
+    wp, wq, ovw = [], [], []
+    for q, wl in enumerate(sim.current_walls()):
+        gap, _ = wall_gap(wl, sim.x)
+        gap0, _ = wall_gap(wl, x_orig)
+        for p in np.nonzero(sim.r - gap > 0)[0].tolist():
+            if (p, q) not in haw:
+                wp.append(p)
+                wq.append(q)
+                ovw.append(sim.r[p] - gap0[p])
+    return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
 
-    A single jump instead (gravity × 0.05 and E × 10 at once) set every contact at 200 times
-    the force its load needs: the packing exploded (a poured 300-grain box went from 4.1 to
-    1.8 contacts per grain, a third of its grains without any) and took 10⁵–10⁶ steps to
-    collapse again at the true stiffness.
+
+def stiffen_exact(sim, stiffness=1.0, iterations=8):
+    """Stiffen a static packing to `stiffness` in one step, exactly (`relax`).
+
+    Hertz–Mindlin is homogeneous (`_scale_load`): the packing at rest at moduli E is at rest at
+    E' under the same gravity with every overlap δ and Mindlin spring ξ × s = (E/E')^{2/3} and
+    every contact force unchanged. The springs are scaled; the grains are moved to the new
+    overlaps by the least-norm displacement u with n_c·(u_j − u_i) = δ_c − s δ_c for every
+    contact c (walls: n_c·u_p), solved on the contact network (A u = b, u = Aᵀ(AAᵀ)⁻¹b) and
+    iterated on the exact overlaps; a pair (or wall) that the move brings into contact is held
+    at its gap from then on. No grain slides, so no contact — the wall contacts' friction
+    included — is reversed, as stiffening by dynamics does (the packing expands as its
+    overlaps shrink). Returns the largest overlap error left relative to the new overlaps."""
+    pk = sim.to_packing(original_order=False)
+    pc, wc = pk.contacts, pk.wall_contacts
+    pairs = np.asarray(pc.pairs, np.int64).reshape(-1, 2)
+    wall_p = np.asarray(wc.particle, np.int64)
+    wall_q = np.asarray(wc.wall, np.int64)
+    s = (sim.stiffness_scale / stiffness) ** (2 / 3)
+    ov0, _ = _contact_overlaps(sim, pairs, wall_p, wall_q)
+    scale = float(np.median(ov0)) if len(ov0) else 1.0
+    tp, tw = s * ov0[:len(pairs)], s * ov0[len(pairs):]
+    x_orig = sim.x.copy()
+    _scale_load(sim, sim.gravity.copy(), stiffness)
+    n = len(sim.r)
+    err = 0.0
+    for it in range(iterations + 1):
+        newp, wp, wq, ovp, ovw = _new_contacts(sim, x_orig, pairs, wall_p, wall_q)
+        if len(newp) or len(wp):
+            pairs = np.concatenate([pairs, newp])
+            tp = np.concatenate([tp, ovp])
+            wall_p, wall_q = np.concatenate([wall_p, wp]), np.concatenate([wall_q, wq])
+            tw = np.concatenate([tw, ovw])
+        target = np.concatenate([tp, tw])
+        ov, nrm = _contact_overlaps(sim, pairs, wall_p, wall_q)
+        b = ov - target
+        err = float(np.max(np.abs(b)) / (s * scale)) if len(b) else 0.0
+        if (err < 1e-6 and not len(newp) and not len(wp)) or it == iterations:
+            break
+        m_pair = len(pairs)
+        rows = np.arange(len(b))
+        xyz = np.tile([0, 1, 2], m_pair)
+        vals = np.concatenate([nrm[:m_pair].ravel(), -nrm[:m_pair].ravel(), nrm[m_pair:].ravel()])
+        r_ = np.concatenate([np.repeat(rows[:m_pair], 3), np.repeat(rows[:m_pair], 3),
+                             np.repeat(rows[m_pair:], 3)])
+        cols = np.concatenate([3 * np.repeat(pairs[:, 1], 3) + xyz,
+                               3 * np.repeat(pairs[:, 0], 3) + xyz,
+                               3 * np.repeat(wall_p, 3) + np.tile([0, 1, 2], len(wall_p))])
+        A = sp.csr_matrix((vals, (r_, cols)), shape=(len(b), 3 * n))
+        # least tangential relative motion: Σ_c |(I − n nᵀ)(u_j − u_i)|² (the normals, hence
+        # the force directions, turn by it), subject to A u = b (KKT system)
+        P = np.eye(3)[None] - nrm[:m_pair, :, None] * nrm[:m_pair, None, :]
+        ii, jj = pairs[:, 0], pairs[:, 1]
+        bi = (3 * ii[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), int)
+        bj = (3 * jj[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), int)
+        ci = np.transpose(bi, (0, 2, 1))
+        cj = np.transpose(bj, (0, 2, 1))
+        L = sp.csr_matrix((np.concatenate([P.ravel(), P.ravel(), -P.ravel(), -P.ravel()]),
+                           (np.concatenate([bi.ravel(), bj.ravel(), bi.ravel(), bj.ravel()]),
+                            np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
+                          shape=(3 * n, 3 * n))
+        K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
+        sol = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))
+        sim.x += sol[:3 * n].reshape(n, 3)
+    sim._build()                     # neighbour list at the new positions, springs remapped
+    return err
+
+
+def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings):
+    """At fixed moduli: walls frictionless, gravity lowered to `low_gravity` × g in `steps`
+    geometric steps (`_scale_load`), the wall friction back with its springs from zero, and
+    gravity raised back to g in `steps` steps, each step minimised (`relax`). The column then
+    last moved down along the walls, compressed monotonically as when it was filled, and
+    the wall friction holds part of its weight (the Janssen effect). Returns the steps taken."""
+    g0 = sim.gravity.copy()
+    e = sim.stiffness_scale
+    mu_w = sim.wall_material["friction"]
+    sim.wall_material["friction"] = 0.0
+    sim.whist[:] = 0.0
+    done = 0
+    for k in range(1, steps + 1):
+        _scale_load(sim, g0 * low_gravity ** (k / steps), e)
+        done += minimise(tol, crossings)["steps"]
+    sim.wall_material["friction"] = mu_w
+    sim.whist[:] = 0.0
+    for k in range(1, steps + 1):
+        _scale_load(sim, g0 * low_gravity ** (1 - k / steps), e)
+        done += minimise(tol, crossings)["steps"]
+    sim.gravity = g0.copy()
+    return done
+
+
+def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
+          step_crossings=3, restitution=None, soft_tol=0.1 * C.STATIC_FORCE, static_crossings=200,
+          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
+          exact=True, soft_rounds=20, mobilise=5, progress=None):
+    """Take the packing to rest at the true stiffness (`simulators.dem.static`).
+
+    A packing near jamming is far easier to bring to rest soft than stiff (its slowest modes
+    are ∝ √(δ/d) times its fastest, and a step at moduli × 1e-3 covers ≈ 10 × the time of one
+    at the true moduli: the grains that must still roll or settle get there in fewer steps).
+    So, with ``exact`` (the default):
+
+    1. minimise at the soft moduli (`settle_static`, `method`) to 1e-3 of a weight; then, still
+       soft, mobilise the wall friction (`_gravity_cycle`, `mobilise` steps down to
+       `low_gravity` × g with frictionless walls and back up with friction, each minimised to
+       `step_tol`, at most `step_crossings` crossing times: the Janssen effect; without it the
+       wall friction is whatever the settling left, on the poured 1 500-grain cup a side share
+       of −0.005 against +0.30, and −0.07 on the default 5 000-grain cup); then minimise to
+       `soft_tol` × each grain's weight (at most `soft_rounds` rounds): static there;
+    2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and
+       Mindlin spring × s = soft^{2/3}, every contact force kept, no contact slides);
+    3. minimise to `static_tol` × the weight what the move left (`settle_static`: at most
+       `static_rounds` rounds of `static_crossings` crossing times' worth of steps, Newton
+       from `newton_start`).
+
+    Measured (CPU, relax alone, the same poured 1 500-grain cup, μ = 0.5, seed 3): 116 s
+    stiffened by 30 + 15 dynamic steps, 31 s so (20 s without the gravity cycle); its final
+    minimisation 359 k → 34 k steps. The packings keep the soft network (4.45 contacts per
+    grain, against 4.25 stiffened by dynamics: contacts at the smallest forces open then).
+
+    ``exact=False`` stiffens by dynamics instead, quasi-statically: expanding against
+    frictional walls reverses the wall friction or wedges the packing, so after step 1 (to
+    1e-3 of a weight) the walls are made frictionless and, together, gravity is lowered to
+    `low_gravity` × g and the moduli raised in `stiffen_steps` geometric steps, the Mindlin
+    springs scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
+    weight (at most `step_crossings` sound-crossing times' worth of steps); then the wall
+    friction comes back (springs from zero) and gravity is raised back to g in `ramp_steps`
+    steps, minimised likewise (the column compresses monotonically, as when it was filled,
+    mobilising the wall friction: the Janssen effect); then step 3. Its steps end on their
+    step budget, not on `step_tol` (the largest imbalance stays ~ a weight), and 10 + 5 steps
+    left the final minimisation no longer than 30 + 15 did. A single dynamic jump instead
+    (gravity × 0.05 and E × 10 at once) set every contact at 200 times the force its load
+    needs: the packing exploded (a poured 300-grain box went from 4.1 to 1.8 contacts per
+    grain, a third of its grains without any) and took 10⁵–10⁶ steps to collapse again.
     """
     if stiffen_steps < 1 or ramp_steps < 1 or not 0 < low_gravity <= 1:
         raise ValueError("relax: need stiffen_steps ≥ 1, ramp_steps ≥ 1 and 0 < low_gravity ≤ 1")
@@ -198,12 +349,21 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step
     _set_damping(sim, e, 0.0)
     info = []
 
-    def minimise(tol, crossings, rounds=1):
-        return settle_static(sim, tol=tol, newton_start=max(tol, 1e-3), rounds=rounds, method=method,
+    def minimise(tol, crossings, rounds=1, start=1e-3):
+        return settle_static(sim, tol=tol, newton_start=max(tol, start), rounds=rounds,
+                             method=method,
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
-    info.append({"soft": minimise(soft_tol, static_crossings)})
+    info.append({"soft": minimise(max(soft_tol, 1e-3), static_crossings)})
+    if exact:
+        if mobilise:
+            info.append({"mobilise_steps": _gravity_cycle(sim, low_gravity, mobilise, minimise,
+                                                          step_tol, step_crossings)})
+        info.append({"soft_static": minimise(soft_tol, static_crossings, soft_rounds)})
+        info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
+        info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
+        return info
     g0 = sim.gravity.copy()
     mu_w = sim.wall_material["friction"]
     sim.wall_material["friction"] = 0.0
@@ -221,11 +381,11 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=30, ramp_steps=15, step
         steps += minimise(step_tol, step_crossings)["steps"]
     info.append({"stiffen_and_ramp_steps": steps})
     sim.gravity = g0.copy()
-    info.append(minimise(static_tol, static_crossings, static_rounds))
+    info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
     return info
 
 
-def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=100,
+def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=20,
          progress=None):
     """Pour: grains start on a loose jittered lattice (random small velocities) and fall into
     the container at the softened stiffness with strong contact damping (restitution

@@ -23,8 +23,11 @@ network couple to the vertical drive; at a static state Σ m g·φ = 0 for every
    local damping (`relax`'s),
    at a step adapted to the contact network, 1/ω_max by `Simulation.stable_step` (under
    gravity the Hertz contacts are far softer than the Rayleigh time the engine's dt is made
-   for: ≈ 10–20 dt), until the imbalance is below ``newton_start`` of the weight and every
-   grain touches something;
+   for: ≈ 10–20 dt), with density scaling (each grain's inertial mass and moment × its own
+   contact rate / the largest, at least ``MASS_SCALING``: lightly loaded grains, whose slow
+   rolling and settling set the pace, move as fast as the step allows; the statics, weight
+   m g included, do not depend on the inertia), until the imbalance is below
+   ``newton_start`` of the weight and every grain touches something;
 2. Newton's method on the engine's own force law: the tangent `tangent_stiffness` — the
    linearised packing's K⁰ + K_geo (`simulators.dem.response.LinearResponse`: Hertz normal,
    Mindlin tangential, rotations, geometric stiffness of the normal forces) plus the load
@@ -41,6 +44,7 @@ It raises `NotStaticError` naming the number that missed.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -51,6 +55,10 @@ from simulators.dem.engine import Simulation
 from simulators.dem.linear_system import LinearResponse
 from simulators.dem.response_params import ResponseParams
 from simulators.dem.sparse_lu import factor
+
+# density scaling in the minimisers (`fire_relax`): each grain's inertial mass and moment ×
+# f_i = its contact rate / the largest, at least this (0: off)
+MASS_SCALING = 0.05
 
 __all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
@@ -287,14 +295,21 @@ def _loads_residual(sim, w):
 
 
 def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, log=None,
-               method="fire", alpha=0.7):
+               method="fire", alpha=0.7, mass_scaling=MASS_SCALING):
     """Minimise on the running simulation until the largest residual force and torque are
     below `tol` × weight with every grain touching something, or `max_steps`: by Cundall's
     local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``). FIRE's step grows
     up to `max_step` × dt, or by default (None) up to 1/ω_max of the contact network at its
     current overlaps (`Simulation.stable_step`, re-evaluated every `chunk` steps): under
     gravity the Hertz contacts are far softer than the Rayleigh time dt is made for (a
-    300-grain box: 1/ω_max ≈ 20 dt). Returns (steps, residual, FIRE stops)."""
+    300-grain box: 1/ω_max ≈ 20 dt). With `mass_scaling` (> 0, the floor of the factor) and
+    the adaptive step, grain k's inertial mass and moment are × f_k = rate_k / max rate
+    (`Simulation.contact_rates`; 1 without contacts), re-evaluated with the step, and the
+    contact dampers are off (sized for the true masses, they would be unstable at f m).
+    Measured (one filling each): `relax` on a poured 500-grain cup stiffened by 10 + 5 dynamic
+    steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
+    cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE
+    stops)."""
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
     if method == "fire":
         sim.start_fire(2.0 if max_step is None else max_step)
@@ -305,8 +320,25 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     done = 0
     res = np.inf
     dt0 = sim.dt
+    betas = sim.beta, sim.beta_w
+    if mass_scaling and max_step is None:
+        # the contact dampers η = β√(m* k) are sized for the true masses: explicit at the scaled
+        # ones they would be unstable (η dt/(f m) > 2); the minimiser dissipates instead
+        sim.beta = sim.beta_w = 0.0
     while done < max_steps:
-        if max_step is None:
+        if max_step is None and mass_scaling:
+            rate = sim.contact_rates()
+            top = float(rate.max())
+            big = max(dt0, min(1 / math.sqrt(top), 200 * dt0)) if top > 0 else dt0
+            f = np.clip(rate / top, mass_scaling, 1.0) if top > 0 else np.ones_like(rate)
+            f[rate == 0] = 1.0
+            sim.scale_masses(f)
+            if method == "fire":
+                sim.fire[4] = big
+                sim.fire[3] = min(sim.fire[3], big)
+            else:
+                sim.dt = big
+        elif max_step is None:
             big = max(dt0, min(sim.stable_step(), 200 * dt0))
             if method == "fire":
                 sim.fire[4] = big
@@ -320,6 +352,8 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
         if res < tol and sim.grains_without_contact == 0:
             break
     stops = int(sim.fire[7])
+    sim.scale_masses(None)
+    sim.beta, sim.beta_w = betas
     sim.stop_fire()
     sim.dt = dt0
     return done, res, stops
