@@ -3,12 +3,16 @@
 Usage::
 
     nice -n 5 python benchmarks/bench_scaling.py [--sizes 1000 2000 5000 10000 20000]
-        [--rom-max 5000] [--prep 250 500] [--quick]
+        [--cut similar|height] [--rom-max 10000] [--prep 250 500] [--quick]
 
 Response part: sub-packings of N grains cut from the LAMMPS reference packing
-``settled_n20k.data`` (a 14 × 14 mm box, 20 000 grains of radius 0.3 mm) by keeping the N
-lowest grains, a column of the same box, so that contacts per grain and stress per grain stay
-comparable. The packing is not static (LAMMPS stopped at timestep 20 000; cost only). For each N:
+``settled_n20k.data`` (20 000 grains of radius 0.15 mm in a 14 × 14 mm box, ≈ 10 grains deep).
+``--cut similar`` (default): the N grains inside a box of the whole packing's shape scaled to
+hold them (floor and walls x, y = 0 kept, free faces at the cut), so that every N is the same
+body at another size. ``--cut height``: the N lowest grains, a column of the whole box; as this
+packing is a slab, N = 1 000 is then half of the bottom layer (a few hundred contacts) and the
+exponents measure the slab growing from 2-D to 3-D rather than the size. The packing is not
+static (cost only). For each N:
 
 - contacts: reading the grains and detecting the contacts (`read_lammps_data`);
 - assembly: K, B, M on the active DOFs (`linear_response`) and the METIS ordering;
@@ -174,7 +178,17 @@ def prep_cost(n):
         w, c = _since(t)
         return {"n": n, "wall": w, "cpu": c, "note": f"failed: {type(exc).__name__}"}
     w, c = _since(t)
-    return {"n": n, "wall": w, "cpu": c, "note": "static" if ok else "not static"}
+    return {"n": n, "wall": w, "cpu": c, "steps": _steps(pk.provenance),
+            "note": "static" if ok else "not static"}
+
+
+def _steps(d):
+    """Total of the ``steps`` entries anywhere in a provenance record."""
+    if isinstance(d, dict):
+        return sum(int(v) if k == "steps" and np.isscalar(v) else _steps(v) for k, v in d.items())
+    if isinstance(d, (list, tuple)):
+        return sum(_steps(v) for v in d)
+    return 0
 
 
 def _wc(r, k):
@@ -200,11 +214,11 @@ def _fit_line(label, n, y, unit):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 5000, 10000, 20000])
-    ap.add_argument("--rom-max", type=int, default=5000,
+    ap.add_argument("--rom-max", type=int, default=10000,
                     help="largest N for the reduced-model build (its cost grows fastest)")
     ap.add_argument("--prep", type=int, nargs="*", default=[250, 500],
                     help="cup_scene sizes to prepare with this engine (none: skip)")
-    ap.add_argument("--cut", choices=("height", "similar"), default="height",
+    ap.add_argument("--cut", choices=("height", "similar"), default="similar",
                     help="height: the N lowest grains (a column of the box); similar: a box of "
                          "the packing's shape scaled to hold N grains")
     ap.add_argument("--quick", action="store_true",
@@ -232,6 +246,7 @@ def main(argv=None):
                 f"{'direct/f':>13s} {'rom build':>13s} {'shifts':>6s} {'basis':>5s} "
                 f"{'rom/f ms':>8s}")
         print(head)
+        response_costs(300, src, 300, a.cut, n_freq=20)    # warm-up (METIS, numba), not timed
         for n in sorted(a.sizes):
             r = response_costs(n, src, a.rom_max, a.cut)
             rows.append(r)
@@ -247,13 +262,16 @@ def main(argv=None):
     prep = []
     if a.prep:
         print("# preparation: prepare(cup_scene(n, seed=0), cache=False), this engine, one "
-              "thread; after a 30-grain warm-up")
-        prepare(cup_scene(30, seed=0), cache=False)
-        print(f"{'n':>6s} {'wall s':>8s} {'cpu s':>8s}  state")
+              "thread; after an 80-grain warm-up")
+        prepare(cup_scene(80, seed=0), cache=False)
+        print(f"{'n':>6s} {'wall s':>8s} {'cpu s':>8s} {'steps':>9s} {'p-steps/cpu s':>13s}  state")
         for n in sorted(a.prep):
             r = prep_cost(n)
             prep.append(r)
-            print(f"{n:6d} {r['wall']:8.1f} {r['cpu']:8.1f}  {r['note']}", flush=True)
+            st = r.get("steps", 0)
+            rate = f"{st * n / r['cpu']:13.3g}" if st else f"{'-':>13s}"
+            print(f"{n:6d} {r['wall']:8.1f} {r['cpu']:8.1f} {st:9d} {rate}  {r['note']}",
+                  flush=True)
     print("# fits y = a N^p (least squares in log–log; CPU times)")
     if rows:
         N = [r["N"] for r in rows]
