@@ -3,7 +3,7 @@
 Usage::
 
     nice -n 5 python benchmarks/bench_scaling.py [--sizes 1000 2000 5000 10000 20000]
-        [--cut similar|height] [--rom-max 10000] [--prep 250 500] [--quick]
+        [--cut similar|height] [--rom-max 5000] [--prep 500 1000] [--quick]
 
 Response part: sub-packings of N grains cut from the LAMMPS reference packing
 ``settled_n20k.data`` (20 000 grains of radius 0.15 mm in a 14 × 14 mm box, ≈ 10 grains deep).
@@ -213,10 +213,11 @@ def _fit_line(label, n, y, unit):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", type=int, nargs="+", default=[1000, 2000, 5000, 10000, 20000])
-    ap.add_argument("--rom-max", type=int, default=10000,
+    ap.add_argument("--sizes", type=int, nargs="*", default=[1000, 2000, 5000, 10000, 20000],
+                    help="grain counts of the response part (none: skip it)")
+    ap.add_argument("--rom-max", type=int, default=5000,
                     help="largest N for the reduced-model build (its cost grows fastest)")
-    ap.add_argument("--prep", type=int, nargs="*", default=[250, 500],
+    ap.add_argument("--prep", type=int, nargs="*", default=[500, 1000],
                     help="cup_scene sizes to prepare with this engine (none: skip)")
     ap.add_argument("--cut", choices=("height", "similar"), default="similar",
                     help="height: the N lowest grains (a column of the box); similar: a box of "
@@ -233,7 +234,9 @@ def main(argv=None):
           f"{commit or '?'}, load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
           f"python {sys.version.split()[0]}")
     rows = []
-    if not src.is_file():
+    if not a.sizes:
+        pass
+    elif not src.is_file():
         print(f"# response part skipped: no LAMMPS fixture {src} (set SHAKER_DAQ_BENCH)")
     else:
         what = ("N lowest grains (cut: height of the last centre)" if a.cut == "height" else
