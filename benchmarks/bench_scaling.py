@@ -182,13 +182,9 @@ def prep_cost(n):
             "note": "static" if ok else "not static"}
 
 
-def _steps(d):
-    """Total of the ``steps`` entries anywhere in a provenance record."""
-    if isinstance(d, dict):
-        return sum(int(v) if k == "steps" and np.isscalar(v) else _steps(v) for k, v in d.items())
-    if isinstance(d, (list, tuple)):
-        return sum(_steps(v) for v in d)
-    return 0
+def _steps(prov):
+    """Integration steps of a preparation (the engine's total in its provenance; 0 if absent)."""
+    return int(prov.get("steps") or 0)
 
 
 def _wc(r, k):
