@@ -328,7 +328,7 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     minimisation 359 k → 34 k steps. The packings keep the soft network (4.45 contacts per
     grain, against 4.25 stiffened by dynamics: contacts at the smallest forces open then).
 
-    ``exact=False`` stiffens by dynamics instead, quasi-statically: expanding against
+    ``exact=False`` (and any frictionless packing) stiffens by dynamics instead, quasi-statically: expanding against
     frictional walls reverses the wall friction or wedges the packing, so after step 1 (to
     1e-3 of a weight) the walls are made frictionless and, together, gravity is lowered to
     `low_gravity` × g and the moduli raised in `stiffen_steps` geometric steps, the Mindlin
@@ -356,7 +356,11 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
                              progress=progress)
 
     info.append({"soft": minimise(max(soft_tol, 1e-3), static_crossings)})
-    if exact:
+    # the exact step needs the tangential springs: a frictionless packing has none, and its
+    # contact constraints are dependent (near-isostatic, more contacts than its network can
+    # satisfy independently: the move's KKT system is singular, seen on a 300-grain cup), so
+    # it is stiffened stepwise
+    if exact and sim.material.get("friction", 0.0) > 0:
         if mobilise:
             info.append({"mobilise_steps": _gravity_cycle(sim, low_gravity, mobilise, minimise,
                                                           step_tol, step_crossings)})
