@@ -30,6 +30,7 @@ import inspect
 import json
 import math
 import time
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
@@ -208,6 +209,31 @@ def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
     return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
 
 
+def _least_motion(K, L, A, b, n, r_min):
+    """The displacement (3n) of `stiffen_exact`'s step: the KKT system K, or, where it is
+    singular or its solution not a small move (a dense, hyperstatic network has dependent
+    contact constraints: seen after compaction), the penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ,
+    the least-squares compromise between the constraints; None if neither gives one."""
+    def small(u):
+        return u is not None and np.all(np.isfinite(u)) and np.max(np.abs(u)) < r_min
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", spla.MatrixRankWarning)
+        try:
+            u = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))[:3 * n]
+        except (RuntimeError, ValueError):
+            u = None
+        if small(u):
+            return u
+        delta = 1e-4
+        try:
+            u = spla.spsolve((L + 1e-6 * sp.identity(3 * n) + (A.T @ A) / delta).tocsc(),
+                             A.T @ b / delta)
+        except (RuntimeError, ValueError):
+            u = None
+    return u if small(u) else None
+
+
 def stiffen_exact(sim, stiffness=1.0, iterations=8):
     """Stiffen a static packing to `stiffness` in one step, exactly (`relax`).
 
@@ -269,8 +295,10 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
                             np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
                           shape=(3 * n, 3 * n))
         K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
-        sol = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))
-        sim.x += sol[:3 * n].reshape(n, 3)
+        u = _least_motion(K, L, A, b, n, float(np.min(sim.r)))
+        if u is None:
+            break                    # the minimisation that follows takes it from here
+        sim.x += u.reshape(n, 3)
     sim._build()                     # neighbour list at the new positions, springs remapped
     return err
 
