@@ -27,7 +27,6 @@ MD finds the side walls carry almost nothing. Drawn: ``--png`` (default
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import time
@@ -40,7 +39,7 @@ import numpy as np  # noqa: E402
 
 from analysis import paper  # noqa: E402
 from simulators.dem.ensemble import DEFAULT_FREQ_HZ, ensemble  # noqa: E402
-from simulators.dem.scenes import EXPECTED_FRACTION  # noqa: E402
+from simulators.dem.scenes import coarse_grain_radius  # noqa: E402
 from simulators.dem.study import SMOOTH, main_resonance  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
@@ -51,15 +50,9 @@ DIAMETERS = (0.016, 0.020, 0.0254, 0.030)
 DIAMETER_SERIES_DEPTH = 0.0305
 
 
-def grain_radius(n):
-    """Radius of `n` grains filling the paper's cup at φ = EXPECTED_FRACTION (cup_scene's rule)."""
-    vol = math.pi * paper.CAVITY_RADIUS**2 * paper.CAVITY_DEPTH * EXPECTED_FRACTION / n
-    return (3 * vol / (4 * math.pi)) ** (1 / 3)
-
-
 def scenes(n, friction, depths=True, diameters=True):
     """(label, series, scene spec) of the study; grain counts ∝ L D² at one grain radius."""
-    r = grain_radius(n)
+    r = coarse_grain_radius(n)     # that of n grains filling the paper's cup
     out = []
 
     def count(radius, depth):

@@ -209,14 +209,16 @@ def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
     return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
 
 
-def _least_motion(K, L, A, b, n, r_min):
-    """The displacement (3n) of `stiffen_exact`'s step: the KKT system K, or, where it is
+def _least_motion(L, A, b, n, r_min):
+    """The displacement (3n) of `stiffen_exact`'s step: the KKT system of min uᵀLu subject
+    to A u = b, or, where it is
     singular or its solution not a small move (a dense, hyperstatic network has dependent
     contact constraints: seen after compaction), the penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ,
     the least-squares compromise between the constraints; None if neither gives one."""
     def small(u):
         return u is not None and np.all(np.isfinite(u)) and np.max(np.abs(u)) < r_min
 
+    K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", spla.MatrixRankWarning)
         try:
@@ -294,8 +296,7 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
                            (np.concatenate([bi.ravel(), bj.ravel(), bi.ravel(), bj.ravel()]),
                             np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
                           shape=(3 * n, 3 * n))
-        K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
-        u = _least_motion(K, L, A, b, n, float(np.min(sim.r)))
+        u = _least_motion(L, A, b, n, float(np.min(sim.r)))
         if u is None:
             break                    # the minimisation that follows takes it from here
         sim.x += u.reshape(n, 3)
@@ -303,25 +304,31 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
     return err
 
 
-def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings):
-    """At fixed moduli: walls frictionless, gravity lowered to `low_gravity` × g in `steps`
-    geometric steps (`_scale_load`), the wall friction back with its springs from zero, and
-    gravity raised back to g in `steps` steps, each step minimised (`relax`). The column then
-    last moved down along the walls, compressed monotonically as when it was filled, and
-    the wall friction holds part of its weight (the Janssen effect). Returns the steps taken."""
+def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings, up_steps=None,
+                   stiffness=None):
+    """Walls frictionless, gravity lowered to `low_gravity` × g in `steps` geometric steps
+    (`_scale_load`) while the moduli go geometrically from the current scale to `stiffness`
+    (default: kept), the wall friction back with its springs from zero, and gravity raised
+    back to g in `up_steps` (default `steps`) steps at `stiffness`, each step minimised
+    (`relax`). The column then last moved down along the walls, compressed monotonically as
+    when it was filled, and the wall friction holds part of its weight (the Janssen effect).
+    Returns the steps taken."""
     g0 = sim.gravity.copy()
-    e = sim.stiffness_scale
+    e0 = sim.stiffness_scale
+    e1 = e0 if stiffness is None else stiffness
     mu_w = sim.wall_material["friction"]
     sim.wall_material["friction"] = 0.0
     sim.whist[:] = 0.0
     done = 0
     for k in range(1, steps + 1):
-        _scale_load(sim, g0 * low_gravity ** (k / steps), e)
+        u = k / steps
+        _scale_load(sim, g0 * low_gravity ** u, e0 if e1 == e0 else e0 ** (1 - u) * e1 ** u)
         done += minimise(tol, crossings)["steps"]
     sim.wall_material["friction"] = mu_w
     sim.whist[:] = 0.0
-    for k in range(1, steps + 1):
-        _scale_load(sim, g0 * low_gravity ** (1 - k / steps), e)
+    up = steps if up_steps is None else up_steps
+    for k in range(1, up + 1):
+        _scale_load(sim, g0 * low_gravity ** (1 - k / up), e1)
         done += minimise(tol, crossings)["steps"]
     sim.gravity = g0.copy()
     return done
@@ -396,23 +403,9 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
         info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
         info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
         return info
-    g0 = sim.gravity.copy()
-    mu_w = sim.wall_material["friction"]
-    sim.wall_material["friction"] = 0.0
-    sim.whist[:] = 0.0
-    s0 = sim.stiffness_scale
-    steps = 0
-    for k in range(1, stiffen_steps + 1):
-        u = k / stiffen_steps
-        _scale_load(sim, g0 * low_gravity**u, s0 ** (1 - u))
-        steps += minimise(step_tol, step_crossings)["steps"]
-    sim.wall_material["friction"] = mu_w
-    sim.whist[:] = 0.0
-    for k in range(1, ramp_steps + 1):
-        _scale_load(sim, g0 * low_gravity ** (1 - k / ramp_steps), 1.0)
-        steps += minimise(step_tol, step_crossings)["steps"]
+    steps = _gravity_cycle(sim, low_gravity, stiffen_steps, minimise, step_tol, step_crossings,
+                           up_steps=ramp_steps, stiffness=1.0)
     info.append({"stiffen_and_ramp_steps": steps})
-    sim.gravity = g0.copy()
     info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
     return info
 

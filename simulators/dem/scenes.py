@@ -101,6 +101,13 @@ def _count(n_particles):
     return n
 
 
+def coarse_grain_radius(n_particles, cup_radius=C.CUP_RADIUS, fill_height=C.CUP_HEIGHT):
+    """Radius of `n_particles` equal grains that fill a cylinder of `cup_radius` to
+    `fill_height` at φ = EXPECTED_FRACTION (the coarse-graining rule of the module docstring)."""
+    vol = math.pi * cup_radius**2 * fill_height * EXPECTED_FRACTION / n_particles
+    return (3 * vol / (4 * math.pi)) ** (1 / 3)
+
+
 def cup_scene(n_particles, friction=0.5, seed=0, *, cup_radius=C.CUP_RADIUS,
               fill_height=C.CUP_HEIGHT, grain_radius=None, polydispersity=0.0,
               wall_material=None, wall_friction=None, restitution=C.RESTITUTION, **material):
@@ -123,8 +130,7 @@ def cup_scene(n_particles, friction=0.5, seed=0, *, cup_radius=C.CUP_RADIUS,
         raise ValueError("`cup_radius` and `fill_height` must be positive")
     mat = _material(friction, material)
     if grain_radius is None:
-        vol = math.pi * cup_radius**2 * fill_height * EXPECTED_FRACTION / n
-        grain_radius = (3 * vol / (4 * math.pi)) ** (1 / 3)
+        grain_radius = coarse_grain_radius(n, cup_radius, fill_height)
     if grain_radius <= 0 or grain_radius * 4 > cup_radius:
         raise ValueError(f"`grain_radius` {grain_radius} does not fit the cup")
     wmat = dict(C.ALUMINIUM if wall_material is None else wall_material)
