@@ -7,6 +7,7 @@ tangential slip s carries k_t s, k_t = 8 G* √(R* δ), 1/G* = (2 − ν₁)/G�
 """
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -18,6 +19,8 @@ from simulators.dem.response import linear_response
 from simulators.dem.static import (
     NotStaticError,
     _load_coupling,
+    _restore,
+    _save,
     make_static,
     static_report,
     tangent_stiffness,
@@ -194,3 +197,18 @@ def test_exact_stiffening_of_a_stack():
     np.testing.assert_allclose(sim.x[:, 2], heights(1.0), rtol=0, atol=1e-6 * DELTA)
     F, _ = sim.static_forces()
     assert np.max(np.abs(F)) < 1e-5 * M * 9.81
+
+
+def test_a_rejected_step_does_not_reach_the_saved_state():
+    # Newton's backtracking saves the engine's arrays, tries a step (the engine moves them in
+    # place), restores, tries a smaller one, restores again: every restore must give back the
+    # state saved, however many in-place moves came between (the bug: the second restore gave
+    # the first rejected step back)
+    sim = SimpleNamespace(**{k: np.arange(6.0).reshape(2, 3) for k in
+                             ("x", "x0", "off", "nbr", "hist", "whist")})
+    original = sim.x.copy()
+    state = _save(sim)
+    for step in (1.0, 0.5, 0.25):
+        sim.x += step
+        _restore(sim, state)
+        np.testing.assert_array_equal(sim.x, original)
