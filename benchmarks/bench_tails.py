@@ -7,26 +7,8 @@
 For every packing and damping kind it prints f_g, the band (derived from the packing, not from
 the curve), the exponent p of a least-squares fit M₂ ∝ f^p over the band, and the time.
 
-The bands (all from the packing's contacts; `tests/dem/test_tails.py` uses the same ones):
-
-* f_n  = median over grain–grain contacts of √(k_n/m)/2π (contact frequency, k_n = 2E*√(R*δ)).
-* f_ev = median k_n/η_n /2π = √2 f_n/β: above it the contact damping η_n = β√(m* k_n)
-  dominates the contact stiffness (ω ≫ K/B, Eq. `fdep`), so the packing is an effective
-  viscous fluid (Eq. `hfNS1D`, M₂ ∝ ω^-1/2).
-* f_x  = median 2η_n/m /2π = √2 β f_n: the viscous skin depth √(2η_eff/ρω) reaches the grain
-  spacing b (1-D chain of Eq. `onerow`: η = γb/b², ρ = m/b³ ⇒ δ = b at ω = 2γ/m); above it M₂ ∝
-  ω^-1 (Eq. `hflim2` for the wall contacts).
-* f_a  = f_x (b/a)²: the skin depth δ = b √(f_x/f) equals the container's half-width a (cup
-  radius, half the box width), b = mean grain diameter. Eq. `hfluid`/`hfNS1D` need δ ≪ a.
-* local band = [max(2 f_g, 2 f_ev, f_a), f_x/2] (δ between a and √2 b, damping ≫ stiffness,
-  above the main resonance). Its width is at most (a/b)²/2 (≈ 7, 12, 34 for the 600 box and the
-  1000 and 5000 cups: the packings are only 8–17 grains across) and it needs β² ≳ 4(a/b)² (f_x/
-  f_ev = β²). The paper's numbers (ω_ev ≈ 15 kHz, δ = b at 2–8 MHz) give β² ≈ 130–530,
-  β ≈ 11–23: β = 10 here. Toy models over such a band: Eq. `onerow` gives −0.50 … −0.62
-  (δ/b from ∞ to √2), Model II (Eq. `fluid2`) −0.42 … −0.45 for a/δ = 3 … 6: so ±0.15.
-* f_max = top normal-mode frequency of the undamped packing (largest eigenvalue of M⁻¹K).
-  Above it the packing carries no wave at all: the grains do not move, and with global damping
-  M̃ → i ΣB_w/ω (Eq. `hflim2`, B_w for every grain) exactly. global band = [f_max, 10 f_max].
+The bands and their derivation: `simulators.dem.tails` (`tests/dem/test_tails.py` uses the
+same functions); `benchmarks/study_tails.py` runs the exponents against packing size.
 """
 
 from __future__ import annotations
@@ -44,9 +26,15 @@ import numpy as np  # noqa: E402
 
 from simulators.dem.diagnostics import contact_scales, top_mode_hz  # noqa: E402
 from simulators.dem.response import linear_response  # noqa: E402
-
-BETA_LOCAL = 10.0          # paper-like overdamped contacts (see the module docstring)
-N_BAND = 24                # frequencies per fitted band
+from simulators.dem.tails import (  # noqa: E402
+    BETA_LOCAL,
+    container_ratio,
+    fit_exponent,
+    global_band,
+    local_band,
+    main_resonance_hz,
+    wall_drag,
+)
 
 
 def packing(name):
@@ -59,45 +47,6 @@ def packing(name):
     if name == "cup5000":
         return prepare(cup_scene(5000, seed=0))
     raise ValueError(name)
-
-
-def main_resonance_hz(sysm, f_n, n=40):
-    """f_g: the peak of M₂ on a coarse log sweep 0.02–0.5 f_n (direct solves)."""
-    f = np.geomspace(0.02 * f_n, 0.5 * f_n, n)
-    m2 = sysm.direct(2 * np.pi * f)["total"].imag
-    k = int(np.argmax(m2))
-    if 0 < k < n - 1:          # parabola through the three points around the peak (log f)
-        x = np.log(f[k - 1:k + 2])
-        a, b, _ = np.polyfit(x, m2[k - 1:k + 2], 2)
-        if a < 0:
-            return float(np.exp(-b / (2 * a)))
-    return float(f[k])
-
-
-def fit_exponent(sysm, lo, hi, n=N_BAND):
-    """p of M₂ ∝ f^p (least squares in log–log) over [lo, hi] Hz, and the split there."""
-    f = np.geomspace(lo, hi, n)
-    r = sysm.direct(2 * np.pi * f)
-    m2 = r["total"].imag
-    if np.any(m2 <= 0):
-        raise AssertionError("M₂ ≤ 0 in the band: not passive")
-    p = float(np.polyfit(np.log(f), np.log(m2), 1)[0])
-    return p, f, r
-
-
-def container_ratio(pk):
-    """(b/a)²: b the mean grain diameter, a the half-width of the container (radius for a cup)."""
-    g = pk.geometry
-    a = g["radius"] if g["kind"] == "cup" else 0.5 * min(g["lx"], g["ly"])
-    return (2 * float(np.mean(pk.radii)) / a) ** 2
-
-
-def local_band(f_g, f_ev, f_x, ratio):
-    return max(2 * f_g, 2 * f_ev, f_x * ratio), f_x / 2
-
-
-def global_band(f_max):
-    return f_max, 10 * f_max
 
 
 def run(name, drag_rate_over_wg=0.5, beta=BETA_LOCAL, verbose=True):
@@ -122,8 +71,7 @@ def run(name, drag_rate_over_wg=0.5, beta=BETA_LOCAL, verbose=True):
     fg_glob = main_resonance_hz(s_glob, f_n)
     lo, hi = global_band(f_max)
     p_glob, f, r = fit_exponent(s_glob, lo, hi)
-    B = gamma * M0 + float(np.sum(6 * np.pi * 1.8e-5 * pk.radii))
-    amp = float(np.median(2 * np.pi * f * r["total"].imag / B))
+    amp = float(np.median(2 * np.pi * f * r.imag / wall_drag(pk, gamma)))
     rows.append(("global", f"drag_rate={gamma:.3g}/s", fg_glob, lo, hi, p_glob,
                  time.perf_counter() - t))
     if verbose:

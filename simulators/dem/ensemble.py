@@ -34,6 +34,7 @@ from simulators.dem.protocols import ENGINE_VERSION, PROTOCOLS, prepare
 from simulators.dem.response import effective_mass
 from simulators.dem.scenes import box_scene, cup_scene
 from simulators.dem.study import main_resonance
+from simulators.dem.tails import tail_exponents
 
 __all__ = ["Member", "EnsembleResult", "members", "run_member", "ensemble", "read_ensemble",
            "DEFAULT_FREQ_HZ"]
@@ -90,7 +91,11 @@ def members(scenes, protocols=("pour",), seeds=(0,), schedule=None):
     return out
 
 
-def run_member(member, freq_hz, cache=True):
+#: A member's tail numbers (`simulators.dem.tails.tail_exponents`) when asked for.
+TAIL_KEYS = ("p_local", "p_global", "amp_global", "band_local_ratio")
+
+
+def run_member(member, freq_hz, cache=True, tails=False):
     """Prepare `member`'s packing (cached), linearise it and reduce it (one Dask task).
 
     Returns a dict: ``f_g`` (Hz, the peak of |M̃|), ``m_total``, ``m_bottom``, ``m_side``
@@ -99,7 +104,9 @@ def run_member(member, freq_hz, cache=True):
     (static), ``height`` (the fill depth L = 2 z̄, twice the grains' mass-weighted mean
     height above the floor: a uniform column's centroid is at L/2), ``coordination``,
     ``packing_fraction``, ``static`` (the provenance numbers),
-    ``prep_s``/``response_s`` (wall) — or ``{"error": ...}`` if the member failed.
+    ``prep_s``/``response_s`` (wall); with `tails` also the exponents of M₂'s tails
+    (:data:`TAIL_KEYS`: local and global damping, Fig. `viscosity`) — or ``{"error": ...}``
+    if the member failed.
     """
     f = np.asarray(freq_hz, float)
     t0 = time.perf_counter()
@@ -109,10 +116,16 @@ def run_member(member, freq_hz, cache=True):
         m = effective_mass(pk, 2 * np.pi * f, split=True)
         low = effective_mass(pk, 2 * np.pi * 1.0, method="direct")
         d = diagnostics(pk)
+        tail = tail_exponents(pk) if tails else None
     except Exception as exc:  # noqa: BLE001 - one failed filling must not end the ensemble
         return {"error": f"{type(exc).__name__}: {exc}"}
     static = pk.provenance.get("static", {})
-    return {"f_g": main_resonance(f, m["total"]), "m_total": m["total"],
+    extra = {}
+    if tail is not None:
+        lo, hi = tail["band_local"]
+        extra = {"p_local": tail["p_local"], "p_global": tail["p_global"],
+                 "amp_global": tail["amp_global"], "band_local_ratio": hi / lo}
+    return {**extra, "f_g": main_resonance(f, m["total"]), "m_total": m["total"],
             "m_bottom": m.get("bottom", np.zeros_like(f, complex)),
             "m_side": m.get("side", np.zeros_like(f, complex)),
             "m_drag": m.get("drag", np.zeros_like(f, complex)), "mass": pk.total_mass,
@@ -143,6 +156,7 @@ class EnsembleResult:
     errors: dict
     computed: int
     path: str | None = None
+    tails: dict | None = None      # TAIL_KEYS → (scene, protocol, seed) arrays, if asked
 
     def f_g_stats(self):
         """(mean, sample standard deviation) of f_g over the seeds, shaped (scene, protocol)."""
@@ -185,7 +199,8 @@ def _save(path, res):
 
 
 def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ, out=None,
-             scheduler=None, n_workers=2, cache=True, schedule=None, progress=None):
+             scheduler=None, n_workers=2, cache=True, schedule=None, progress=None,
+             tails=False):
     """Run the ensemble scenes × protocols × seeds on Dask and gather it.
 
     Parameters
@@ -211,6 +226,9 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
         Protocol keywords for every member (``taps=4``, ``pressure=1e5``, ...).
     progress : bool, optional
         Print one line per finished member to stderr (default: when stderr is a terminal).
+    tails : bool
+        Also fit the tails of M₂ of every member (`simulators.dem.tails`; ≈ 150 extra direct
+        solves per member), kept in ``EnsembleResult.tails`` and the file.
 
     Returns
     -------
@@ -236,8 +254,12 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
     if store is not None:
         store.mkdir(parents=True, exist_ok=True)
     results, todo = {}, []
+
+    def key(m):
+        return m.key(f) + ("-tails" if tails else "")
+
     for i, m in enumerate(grid):
-        path = store / f"{m.key(f)}.npz" if store is not None else None
+        path = store / f"{key(m)}.npz" if store is not None else None
         if path is not None and path.is_file():
             results[i] = _load(path)
         else:
@@ -245,7 +267,7 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
     if todo:
         client, cluster = _client(scheduler, n_workers)
         try:
-            futures = {client.submit(run_member, grid[i], f, cache, pure=False): i
+            futures = {client.submit(run_member, grid[i], f, cache, tails, pure=False): i
                        for i in todo}
             t0 = time.perf_counter()
             for done, fut in enumerate(as_completed(futures), 1):
@@ -253,7 +275,7 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
                 res = fut.result()
                 results[i] = res
                 if store is not None and "error" not in res:
-                    _save(store / f"{grid[i].key(f)}.npz", res)
+                    _save(store / f"{key(grid[i])}.npz", res)
                 if progress:
                     m = grid[i]
                     what = f"f_g {res['f_g']:.0f} Hz" if "error" not in res else res["error"]
@@ -264,16 +286,18 @@ def ensemble(scenes, protocols=("pour",), seeds=(0,), *, freq_hz=DEFAULT_FREQ_HZ
             client.close()
             if cluster is not None:
                 cluster.close()
-    result = _gather(grid, results, scenes, protocols, seeds, f, computed=len(todo))
+    result = _gather(grid, results, scenes, protocols, seeds, f, computed=len(todo),
+                     tails=tails)
     if out is not None:
         write_ensemble(out, result)
         result.path = str(out)
     return result
 
 
-def _gather(grid, results, scenes, protocols, seeds, f, computed):
+def _gather(grid, results, scenes, protocols, seeds, f, computed, tails=False):
     shape = (len(scenes), len(protocols), len(seeds))
     arr = {k: np.full(shape, np.nan) for k in ("f_g", "mass", "m_1hz", "side_share", "height")}
+    tail = {k: np.full(shape, np.nan) for k in TAIL_KEYS} if tails else None
     cplx = {k: np.full((*shape, f.size), np.nan + 0j) for k in ("m_total", "m_bottom", "m_side",
                                                                    "m_drag")}
     errors = {}
@@ -287,8 +311,10 @@ def _gather(grid, results, scenes, protocols, seeds, f, computed):
             arr[k][idx] = res[k]
         for k in cplx:
             cplx[k][idx] = res[k]
+        for k in tail or ():
+            tail[k][idx] = res[k]
     return EnsembleResult(scenes, protocols, seeds, f, errors=errors, computed=computed,
-                          **arr, **cplx)
+                          tails=tail, **arr, **cplx)
 
 
 def write_ensemble(path, r):
@@ -329,6 +355,12 @@ def write_ensemble(path, r):
                                ("side_share", "", "static side-wall share of the weight"),
                                ("height", "m", "fill depth L = 2 × mean grain height")):
             nxdata(k, k, r.__dict__[k], units, long)
+        for k, long in (("p_local", "exponent of M₂ ∝ f^p, local contact damping"),
+                        ("p_global", "exponent of M₂ ∝ f^p, global damping"),
+                        ("amp_global", "ωM₂/ΣB_w over the global band (Eq. hflim2: 1)"),
+                        ("band_local_ratio", "width f_hi/f_lo of the local band")):
+            if r.tails is not None:
+                nxdata(k, k, r.tails[k], "", long)
     os.replace(tmp, path)
 
 
@@ -344,4 +376,7 @@ def read_ensemble(path):
         out["seeds"] = e["f_g"]["seed"][()].tolist()
         out["freq_hz"] = e["m_total"]["frequency"][()]
         out["errors"] = json.loads(e.attrs["errors"])
+        for k in TAIL_KEYS:
+            if k in e:
+                out[k] = e[k][k][()]
     return out

@@ -1,7 +1,7 @@
 """Tails of M₂(ω) above the main resonance, paper Fig. `viscosity`, on the committed packings.
 
 Bands come from the packing's contacts and container, not from the curve (the derivation is in
-`benchmarks/bench_tails.py`, which prints the same numbers for more packings):
+`simulators.dem.tails`; `benchmarks/bench_tails.py` prints the same numbers for more packings):
 
 * global damping (every grain dragged at rate γ relative to the walls): above f_max, the top
   normal-mode frequency of the undamped packing, no wave enters the packing, the grains stay
@@ -25,46 +25,31 @@ import pytest
 from committed import committed_packing
 
 from simulators.dem.diagnostics import contact_scales, top_mode_hz
-from simulators.dem.response import AIR_VISCOSITY, linear_response
+from simulators.dem.response import linear_response
+from simulators.dem.tails import (
+    container_ratio,
+    fit_exponent,
+    global_band,
+    local_band,
+    main_resonance_hz,
+    wall_drag,
+)
 
 BETA = 10.0
-
-
-def _packing(name):
-    return committed_packing(name)
-
-
-def _container_ratio(pk):
-    g = pk.geometry
-    a = g["radius"] if g["kind"] == "cup" else 0.5 * min(g["lx"], g["ly"])
-    return (2 * float(np.mean(pk.radii)) / a) ** 2
-
-
-def _f_g(sysm, f_n, n=40):
-    f = np.geomspace(0.02 * f_n, 0.5 * f_n, n)
-    return float(f[int(np.argmax(sysm.direct(2 * np.pi * f)["total"].imag))])
-
-
-def _exponent(sysm, lo, hi, n=24):
-    f = np.geomspace(lo, hi, n)
-    m = sysm.direct(2 * np.pi * f)["total"]
-    assert np.all(m.imag > 0)                      # passive: ωM₂ ≥ 0
-    return float(np.polyfit(np.log(f), np.log(m.imag), 1)[0]), f, m
 
 
 @pytest.mark.parametrize("name", ["box300_mu05", "cup500"])
 def test_global_tail_minus_one(name):
     t = time.perf_counter()
-    pk = _packing(name)
+    pk = committed_packing(name)
     f_n, _, _ = contact_scales(pk, 1.0)
-    fg0 = _f_g(linear_response(pk, damping="local"), f_n)
+    fg0 = main_resonance_hz(linear_response(pk, damping="local"), f_n)
     gamma = 0.5 * 2 * np.pi * fg0                  # main resonance Q ≈ ω_g/γ = 2
     sysm = linear_response(pk, damping="global", drag_rate=gamma)
     f_max = top_mode_hz(pk)
-    lo, hi = f_max, 10 * f_max
-    p, f, m = _exponent(sysm, lo, hi)
-    B = gamma * pk.total_mass + np.sum(6 * np.pi * AIR_VISCOSITY * pk.radii)
-    amp = 2 * np.pi * f * m.imag / B
+    lo, hi = global_band(f_max)
+    p, f, m = fit_exponent(sysm, lo, hi)
+    amp = 2 * np.pi * f * m.imag / wall_drag(pk, gamma)
     print(f"\n{name} global damping, drag_rate = {gamma:.4g}/s (0.5 ω_g): f_g = {fg0:.4g} Hz, "
           f"band f_max–10 f_max = {lo:.4g}–{hi:.4g} Hz: M2 ~ f^{p:.3f}; ωM2/ΣB_w "
           f"{amp.min():.4f}–{amp.max():.4f} ({time.perf_counter() - t:.1f} s)")
@@ -77,14 +62,13 @@ def test_global_tail_minus_one(name):
 
 def test_local_tail_minus_half():
     t = time.perf_counter()
-    pk = _packing("cup500")
+    pk = committed_packing("cup500")
     f_n, f_ev, f_x = contact_scales(pk, BETA)
     sysm = linear_response(pk, damping="local", beta=BETA)
-    fg = _f_g(sysm, f_n)
-    lo = max(2 * fg, 2 * f_ev, f_x * _container_ratio(pk))
-    hi = f_x / 2
+    fg = main_resonance_hz(sysm, f_n)
+    lo, hi = local_band(fg, f_ev, f_x, container_ratio(pk))
     assert hi > 4 * lo, "no effective-viscosity band in this packing"
-    p, _, _ = _exponent(sysm, lo, hi)
+    p, _, _ = fit_exponent(sysm, lo, hi)
     print(f"\ncup500 local damping, beta = {BETA:g}: f_g = {fg:.4g} Hz, f_ev = {f_ev:.4g} Hz, "
           f"f_x = {f_x:.4g} Hz; band {lo:.4g}–{hi:.4g} Hz: M2 ~ f^{p:.3f} "
           f"({time.perf_counter() - t:.1f} s)")
