@@ -147,3 +147,20 @@ def test_cli_refuses_bad_input(tmp_path, capsys, flags, message):
     assert main(["ensemble", "--grains", "60", "--out", str(tmp_path / "e.h5"), *flags]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "e.h5").exists()
+
+
+def test_tails_of_every_member_are_fitted_kept_and_cached(tmp_path):
+    """`tails=True`: each member's global-damping tail is Eq. `hflim2`'s (M₂ ∝ 1/f, ωM₂/ΣB_w
+    → 1; `simulators.dem.tails`), stored in the file and read back; a rerun computes nothing."""
+    kw = dict(freq_hz=FREQ, cache=tmp_path / "c", n_workers=1, tails=True)
+    res = ensemble(SCENES[:1], ["pour"], [1], out=tmp_path / "t.h5", **kw)
+    p, amp = res.tails["p_global"][0, 0, 0], res.tails["amp_global"][0, 0, 0]
+    assert abs(p + 1) < 0.05 and abs(amp - 1) < 0.01
+    assert np.isfinite(res.tails["band_local_ratio"][0, 0, 0])
+    back = read_ensemble(tmp_path / "t.h5")
+    assert back["p_global"][0, 0, 0] == p and "p_local" in back
+    again = ensemble(SCENES[:1], ["pour"], [1], **kw)
+    assert again.computed == 0 and again.tails["p_global"][0, 0, 0] == p
+    plain = ensemble(SCENES[:1], ["pour"], [1], freq_hz=FREQ, cache=tmp_path / "c", n_workers=1,
+                     out=tmp_path / "plain.h5")
+    assert plain.tails is None and "p_global" not in read_ensemble(tmp_path / "plain.h5")
