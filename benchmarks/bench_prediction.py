@@ -25,6 +25,7 @@ import hashlib
 import json
 import os
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,13 @@ PACKINGS = (
 #: Committed packings (tests/data, tests/data/make_packings.py) that load the bar: the
 #: 500-grain cup (the boxes hold 0.08 g, which leaves the bar's modes unchanged).
 COMMITTED = ("cup500",)
+#: Static 5 000-grain cups, ``cup_scene(5000, seed=s)`` poured (numba engine): the realistic
+#: packings (bar-like mode Q ≈ 20). Their real-axis samples come from the reduced model
+#: (`simulators.dem.reduced_model`, error bound :data:`ROM_TOL`, checked against direct solves
+#: at its build's largest estimates and at :data:`ROM_CHECK_HZ`), their modes from direct solves.
+LARGE = tuple((f"dem-cup5000-s{s}", s) for s in (0, 1, 2))
+ROM_TOL = 1e-9
+ROM_CHECK_HZ = (1500.0, 2500.0, 3000.0, 3500.0, 4500.0)
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 
 
@@ -71,9 +79,59 @@ def _cache():
     return path
 
 
+@dataclass
+class Medium:
+    """A medium to make a reference of: `mass` is M̃ at complex ω (exact); `sampled` gives the
+    real-axis samples and `search` the function Muller is first run on (default: `mass`)."""
+
+    name: str
+    mass: object
+    key: str
+    sampled: object = None
+    search: object = None
+    checks: dict = field(default_factory=dict)
+
+
+def _large_cup(seed):
+    """A static 5 000-grain cup (:data:`LARGE`): loaded from ``$SHAKER_DAQ_PACKINGS`` if it
+    holds ``cup5000_s<seed>.h5``, else prepared (pour, numba engine, packing cache)."""
+    root = os.environ.get("SHAKER_DAQ_PACKINGS")
+    path = Path(root) / f"cup5000_s{seed}.h5" if root else None
+    if path is not None and path.is_file():
+        return Packing.load(path)
+    return dem.prepare(dem.cup_scene(5000, seed=seed), progress=True)
+
+
+def _direct(response):
+    def mass(w, response=response):
+        w = np.asarray(w, complex)
+        mass.solves += w.size
+        return response.direct(w.ravel())["total"].reshape(w.shape)
+    mass.solves = 0
+    return mass
+
+
+def _reduced(response, f_hz):
+    """M̃ of the reduced model of `response` over the real-axis samples at `f_hz`
+    (error bound :data:`ROM_TOL`), with its check against direct solves: ``checks`` holds the
+    build's (at its largest estimates) and :data:`ROM_CHECK_HZ` (nearest samples)."""
+    rom = response.rom(2 * np.pi * f_hz, tol=ROM_TOL)
+    at = f_hz[np.unique([np.argmin(np.abs(f_hz - c)) for c in ROM_CHECK_HZ])]
+    direct = response.direct(2 * np.pi * at)["total"]
+    err = np.abs(rom.evaluate(2 * np.pi * at)["total"] - direct) / np.abs(direct)
+    checks = {"rom_estimate": rom.estimate, "rom_size": rom.size,
+              "rom_check_hz": np.r_[[w.real / (2 * np.pi) for w, _, _ in rom.checks], at],
+              "rom_check_err": np.r_[[e for _, _, e in rom.checks], err]}
+
+    def mass(w, rom=rom):
+        w = np.asarray(w, complex)
+        return rom.evaluate(w.ravel())["total"].reshape(w.shape)
+    return mass, checks
+
+
 def media(names=None):
-    """(name, M̃ callable of complex ω, cache key) of each medium to make a reference of
-    (tests/data/make_prediction_fixture.py; a generator: each packing is poured when reached)."""
+    """The media to make a reference of (:class:`Medium`; tests/data/make_prediction_fixture.py;
+    a generator: each packing is poured when reached)."""
     for preset in ("compacted", "tapped"):
         if names and f"continuum-{preset}" not in names:
             continue
@@ -82,7 +140,7 @@ def media(names=None):
         def column(w, medium=medium):
             w = np.asarray(w, complex)
             return medium.effective_mass(w.ravel()).reshape(w.shape)
-        yield f"continuum-{preset}", column, json.dumps(medium.params, sort_keys=True)
+        yield Medium(f"continuum-{preset}", column, json.dumps(medium.params, sort_keys=True))
     for name, kw in [(f"dem-{c}", None) for c in COMMITTED] + list(PACKINGS):
         if names and name not in names:
             continue
@@ -93,45 +151,65 @@ def media(names=None):
             n = kw.pop("n_particles")
             friction = kw.pop("friction", 0.5)
             pk = dem.prepare(dem.cup_scene(n, friction=friction, **kw), "pour", progress=True)
+        yield Medium(name, _direct(linear_response(pk)), pk.key())
+    for name, seed in LARGE:
+        if names and name not in names:
+            continue
+        pk = _large_cup(seed)
         response = linear_response(pk)
-
-        def mass(w, response=response):
-            w = np.asarray(w, complex)
-            return response.direct(w.ravel())["total"].reshape(w.shape)
-        yield name, mass, pk.key()
+        rom, checks = _reduced(response, np.unique(np.concatenate(
+            [np.linspace(*SWEEP_HZ, n) for n in POINTS])))
+        yield Medium(name, _direct(response), f"{pk.key()} rom {ROM_TOL:g}", rom, rom, checks)
 
 
-def reference(name, mass, key, cb):
-    """Exact modes and the sampled M̃ of a medium (cached as .npz)."""
-    tag = hashlib.sha256(json.dumps([key, F0_HZ, Q0, POINTS, SWEEP_HZ]).encode()).hexdigest()
-    path = _cache() / f"{name}-{tag[:12]}.npz"
+def reference(medium, cb):
+    """Exact modes and the sampled M̃ of a medium (cached as .npz): (exact, samples, seconds,
+    direct solves made for the modes).
+
+    Muller is seeded with the poles of a fine AAA fit of the 400 samples, f₀ and a grid of the
+    band; with ``medium.search`` (the 5 000-grain cups' reduced model) it runs on that first and
+    its roots seed the final Muller on the exact M̃ (`exact_modes` with no grid of its own).
+    """
+    tag = hashlib.sha256(json.dumps([medium.key, F0_HZ, Q0, POINTS, SWEEP_HZ]).encode())
+    path = _cache() / f"{medium.name}-{tag.hexdigest()[:12]}.npz"
     if path.is_file():
         z = np.load(path)
         exact = [loaded_bar.Mode(complex(o), float(wt), str(k))
                  for o, wt, k in zip(z["omega"], z["weight"], z["kind"], strict=True)]
-        return exact, {n: z[f"m{n}"] for n in POINTS}, float(z["seconds"])
+        return exact, {n: z[f"m{n}"] for n in POINTS}, float(z["seconds"]), int(z["solves"])
+    sampled = medium.sampled or medium.mass
     spath = path.with_suffix(".samples.npz")
     if spath.is_file():
         z = np.load(spath)
         samples = {n: z[f"m{n}"] for n in POINTS}
     else:
-        samples = {n: mass(2 * np.pi * np.linspace(*SWEEP_HZ, n)) for n in POINTS}
+        samples = {n: sampled(2 * np.pi * np.linspace(*SWEEP_HZ, n)) for n in POINTS}
         np.savez(spath, **{f"m{n}": v for n, v in samples.items()})
     t = time.perf_counter()
-    # seeds: the poles of a fine AAA fit of the exact samples, and a coarse grid (seeds
-    # only start Muller, which then uses the exact M̃)
+    # seeds: the poles of a fine AAA fit of the samples, and a coarse grid (seeds only start
+    # Muller, which then uses the exact M̃)
     g = rational.continuation(2 * np.pi * np.linspace(*SWEEP_HZ, POINTS[-1]),
                               samples[POINTS[-1]], method="aaa", rtol=1e-6)
-    lo, hi = loaded_bar.default_band(F0_HZ)
-    seeds = [complex(p) / (2 * np.pi) for p in g.poles()
-             if 0.9 * lo < p.real / (2 * np.pi) < 1.1 * hi and p.imag < 0]
-    exact = loaded_bar.exact_modes(cb, mass, loaded_bar.default_band(F0_HZ), n_seeds=8,
-                                   seeds_hz=[F0_HZ * (1 - 0.05j)] + seeds)
+    band = loaded_bar.default_band(F0_HZ)
+    lo, hi = band
+    seeds = [F0_HZ * (1 - 0.05j)] + [complex(p) / (2 * np.pi) for p in g.poles()
+                                     if 0.9 * lo < p.real / (2 * np.pi) < 1.1 * hi
+                                     and p.imag < 0]
+    solves0 = getattr(medium.mass, "solves", 0)
+    if medium.search is not None:
+        rough = loaded_bar.exact_modes(cb, medium.search, band, n_seeds=8, seeds_hz=seeds)
+        exact = loaded_bar.exact_modes(cb, medium.mass, band, n_seeds=0,
+                                       seeds_hz=[r.omega / (2 * np.pi) for r in rough])
+        medium.checks["mode_check_err"] = np.array(
+            [min(abs(r.omega - e.omega) / abs(e.omega) for r in rough) for e in exact])
+    else:
+        exact = loaded_bar.exact_modes(cb, medium.mass, band, n_seeds=8, seeds_hz=seeds)
     seconds = time.perf_counter() - t
+    solves = getattr(medium.mass, "solves", 0) - solves0
     np.savez(path, omega=[e.omega for e in exact], weight=[e.weight for e in exact],
-             kind=[e.kind for e in exact], seconds=seconds,
+             kind=[e.kind for e in exact], seconds=seconds, solves=solves,
              **{f"m{n}": v for n, v in samples.items()})
-    return exact, samples, seconds
+    return exact, samples, seconds, solves
 
 
 def stored_media(names=None):

@@ -12,9 +12,21 @@ Q₀ = 1004; ``static_mass`` (kg), ``f0_hz``, ``q0``, ``sweep_hz``. Media:
 - ``dem_cup300``, ``dem_cup600``: ``cup_scene(300, seed=5, fill_height=0.02)`` and
   ``cup_scene(600, seed=1)`` poured by ``prepare(..., "pour")`` as of commit 3d0a068 (the
   preparation has changed since: the same arguments now pour other packings, whose references
-  this script makes under the same names; ≈ 7 and 25 min).
+  this script makes under the same names; ≈ 7 and 25 min);
+- ``dem_cup5000_s0``, ``_s1``, ``_s2``: the static 5 000-grain cups ``cup_scene(5000, seed=s)``,
+  ``prepare(..., "pour")`` with the numba engine as of commit e0063cd (≈ 5 min each, 30 k DOF;
+  loaded from ``$SHAKER_DAQ_PACKINGS/cup5000_s<s>.h5`` when there). At 30 k DOF a direct
+  solve takes 3–5 s, so the 520 real-axis samples come from the reduced model
+  (`LinearResponse.rom`, error bound 1e-9 relative, far below the rig's noise 3e-5) and only
+  the modes from direct solves: Muller on the reduced model from every seed, then on the
+  exact M̃ (direct solves) from its roots. Stored beside the samples: ``rom_estimate`` (the
+  bound), ``rom_size``, ``rom_check_hz`` / ``rom_check_err`` (the reduced model's relative
+  error against direct solves at the build's three largest estimates and at five samples in
+  1.5–4.5 kHz) and ``mode_check_err`` (|Δω|/|ω| between each exact mode and the reduced
+  model's). ≈ 10 min each.
 
-    SHAKER_DAQ_CACHE=/tmp/cache python tests/data/make_prediction_fixture.py [names...]
+    SHAKER_DAQ_CACHE=/tmp/cache [SHAKER_DAQ_PACKINGS=dir] \
+        python tests/data/make_prediction_fixture.py [names...]
 """
 
 import sys
@@ -28,23 +40,25 @@ sys.path.insert(0, str(ROOT))
 
 import bench_prediction as bench  # noqa: E402
 
-NAMES = ("continuum_compacted", "continuum_tapped", "dem_cup500", "dem_cup300", "dem_cup600")
+NAMES = ("continuum_compacted", "continuum_tapped", "dem_cup500", "dem_cup300", "dem_cup600",
+         "dem_cup5000_s0", "dem_cup5000_s1", "dem_cup5000_s2")
 
 
 def main(names):
     cb = bench.cavity_bar()
     wanted = [n.replace("_", "-") for n in (names or NAMES)]
-    for name, mass, key in bench.media(wanted):
-        exact, samples, seconds = bench.reference(name, mass, key, cb)
-        out = Path(__file__).with_name(f"{name.replace('-', '_')}_prediction.npz")
-        m0 = complex(mass(np.array([2 * np.pi * 1e-3]))[0]).real
+    for medium in bench.media(wanted):
+        exact, samples, seconds, solves = bench.reference(medium, cb)
+        out = Path(__file__).with_name(f"{medium.name.replace('-', '_')}_prediction.npz")
+        m0 = complex(medium.mass(np.array([2 * np.pi * 1e-3]))[0]).real
         np.savez_compressed(out, omega=np.array([e.omega for e in exact]),
                             weight=np.array([e.weight for e in exact]),
                             kind=np.array([e.kind for e in exact]), static_mass=m0,
                             f0_hz=bench.F0_HZ, q0=bench.Q0, sweep_hz=np.array(bench.SWEEP_HZ),
-                            **{f"m{n}": v for n, v in samples.items()})
+                            **medium.checks, **{f"m{n}": v for n, v in samples.items()})
         print(out, [(round(e.f_hz, 1), round(e.q, 2), round(e.weight, 2)) for e in exact],
-              f"{seconds:.0f} s", flush=True)
+              f"{seconds:.0f} s, {solves} direct solves for the modes",
+              {k: v for k, v in medium.checks.items()}, flush=True)
 
 
 if __name__ == "__main__":
