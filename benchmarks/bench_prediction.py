@@ -9,7 +9,10 @@ of measured − true M̃ over |M̃|) and 10 × the rig's, over several noise see
 
 The references are stored in tests/data/*_prediction.npz (M̃ on the three grids and the
 exact modes; made by tests/data/make_prediction_fixture.py with :func:`reference`): the
-compacted and tapped continuum columns and three DEM cups (300, 500 and 600 grains).
+compacted and tapped continuum columns, three small DEM cups (300, 500 and 600 grains: modes
+125–190 Hz below the axis, among the packing's own poles, out of reach of real-axis data) and
+three static 5 000-grain cups (:data:`LARGE`, the realistic packings: bar-like mode Q ≈ 20,
+60 Hz below the axis; M̃ on the axis from the reduced model, modes from direct solves).
 
 Printed: method × N × noise × medium → largest |Δf_R|/f_R and |ΔQ|/Q over the required modes
 (weight ≥ 0.1) returned; how many were returned within the tolerance (0.5 % in f_R, 10 % in

@@ -1,8 +1,9 @@
 """Loaded-bar modes: the exact-M̃ reference and the prediction from noisy real-axis samples.
 
-The DEM fixtures (tests/data/dem_cup{300,500,600}_prediction.npz, make_prediction_fixture.py):
-a cup's M̃ on 20/100/400 points over 100 Hz–10 kHz and the loaded bar's modes solved with the
-exact M̃ at complex ω (direct solves of the packing's linear response).
+The DEM fixtures (tests/data/dem_cup{300,500,600}_prediction.npz and the static 5 000-grain
+cups dem_cup5000_s{0,1,2}_prediction.npz, make_prediction_fixture.py): a cup's M̃ on
+20/100/400 points over 100 Hz–10 kHz and the loaded bar's modes solved with the exact M̃ at
+complex ω (direct solves of the packing's linear response).
 """
 
 from pathlib import Path
@@ -99,6 +100,65 @@ def test_dem_400_points_each_mode_right_or_unresolved(name, bar):
             assert abs(p.f_hz / e.f_hz - 1) < loaded_bar.MAX_REL_ERR_F
             assert abs(p.q / e.q - 1) < loaded_bar.MAX_REL_ERR_Q
             assert abs(p.f_hz - e.f_hz) <= p.err["f_hz"]
+
+
+#: The static 5 000-grain cups: the realistic packings (bar-like mode Q ≈ 20, 60 Hz below the
+#: axis, against 125–190 Hz for the small cups above).
+CUP5000 = ("dem_cup5000_s0", "dem_cup5000_s1", "dem_cup5000_s2")
+
+
+def _stored(name):
+    path = FIXTURE.with_name(f"{name}_prediction.npz")
+    if not path.is_file():
+        pytest.skip(f"fixture {path} missing (tests/data/make_prediction_fixture.py)")
+    z = np.load(path)
+    return z, [Mode(complex(o), float(w), str(k)) for o, w, k in
+               zip(z["omega"], z["weight"], z["kind"], strict=True)]
+
+
+def _predict_stored(z, n, bar, seed=0):
+    f = np.linspace(*z["sweep_hz"], n)
+    return loaded_bar.predict_modes(bar, f, _noisy(z[f"m{n}"], RIG_NOISE, seed),
+                                    f0_hz=float(z["f0_hz"]))
+
+
+@pytest.mark.parametrize("n", (100, 400))
+@pytest.mark.parametrize("name", CUP5000)
+def test_large_cup_no_mode_returned_wrong(name, n, bar):
+    # the rig's noise, seed 0: nothing spurious, every mode returned within the tolerance of
+    # its exact-M̃ mode, and the bar-like mode returned or reported unresolved (s0: returned,
+    # +0.28 %/−7.8 % at 100 points, −0.17 %/−4.4 % at 400; s1: unresolved, its nominal
+    # −0.05 %/−12 % at 400 points)
+    z, exact = _stored(name)
+    pred = _predict_stored(z, n, bar)
+    c = loaded_bar.compare(pred.modes, exact)
+    assert not c["spurious"]
+    for e, p in c["pairs"]:
+        if p is not None:
+            assert abs(p.f_hz / e.f_hz - 1) < loaded_bar.MAX_REL_ERR_F
+            assert abs(p.q / e.q - 1) < loaded_bar.MAX_REL_ERR_Q
+    (e, p), = [(e, p) for e, p in c["pairs"] if e.kind == "bar-like"]
+    assert p is not None or any(abs(u["f_hz"] / e.f_hz - 1) < 0.01 for u in pred.unresolved)
+    if name == "dem_cup5000_s0":
+        assert p is not None
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15 not met on dem_cup5000_s0: its grain-like mode "
+                   "2783.5 Hz Q 19.2 (weight 0.21) lies 16 Hz from the bar-like one (2773.9 Hz Q "
+                   "23.2) in the complex plane, both ~60–70 Hz deep among the packing's poles; "
+                   "the continuation of 400 samples at the rig's noise holds one mode for the "
+                   "pair (returned as the bar-like), the grain-like is missed without a word")
+def test_large_cup_s0_400_points_meets_the_issue_criterion(bar):
+    z, exact = _stored("dem_cup5000_s0")
+    assert loaded_bar.compare(_predict_stored(z, 400, bar).modes, exact)["ok"]
+
+
+@pytest.mark.parametrize("name", CUP5000)
+def test_large_cup_20_points_says_unresolved(name, bar):
+    z, _ = _stored(name)
+    pred = _predict_stored(z, 20, bar)
+    assert not pred.modes
+    assert pred.unresolved and all(u["reason"] for u in pred.unresolved)
 
 
 def test_dem_20_points_says_unresolved(dem):
