@@ -23,7 +23,9 @@ Q₀ = 1004; ``static_mass`` (kg), ``f0_hz``, ``q0``, ``sweep_hz``. Media:
   bound), ``rom_size``, ``rom_check_hz`` / ``rom_check_err`` (the reduced model's relative
   error against direct solves at the build's three largest estimates and at five samples in
   1.5–4.5 kHz) and ``mode_check_err`` (|Δω|/|ω| between each exact mode and the reduced
-  model's). ≈ 10 min each.
+  model's). Measured: bound 4e-11–1e-10 (basis 549–588), true error ≤ 3e-12 at the eight
+  checks; the reduced model's modes within 4e-8 (bar-like) to 4e-4 (weak, deeper ones) of the
+  exact; 170–180 direct solves for the modes; ≈ 25 min each on a loaded 2-core machine.
 
     SHAKER_DAQ_CACHE=/tmp/cache [SHAKER_DAQ_PACKINGS=dir] \
         python tests/data/make_prediction_fixture.py [names...]
