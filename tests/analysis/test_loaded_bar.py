@@ -127,8 +127,8 @@ def _predict_stored(z, n, bar, seed=0):
 def test_large_cup_no_mode_returned_wrong(name, n, bar):
     # the rig's noise, seed 0: nothing spurious, every mode returned within the tolerance of
     # its exact-M̃ mode, and the bar-like mode returned or reported unresolved (s0: returned,
-    # +0.28 %/−7.8 % at 100 points, −0.17 %/−4.4 % at 400; s1: unresolved, its nominal
-    # −0.05 %/−12 % at 400 points)
+    # −0.28 %/−7.8 % at 100 points, −0.17 %/−4.4 % at 400; s1: unresolved, its nominal
+    # −0.05 %/−12 % at 400 points; s2: unresolved at 100, returned at 400, −0.02 %/−2.9 %)
     z, exact = _stored(name)
     pred = _predict_stored(z, n, bar)
     c = loaded_bar.compare(pred.modes, exact)
@@ -139,7 +139,7 @@ def test_large_cup_no_mode_returned_wrong(name, n, bar):
             assert abs(p.q / e.q - 1) < loaded_bar.MAX_REL_ERR_Q
     (e, p), = [(e, p) for e, p in c["pairs"] if e.kind == "bar-like"]
     assert p is not None or any(abs(u["f_hz"] / e.f_hz - 1) < 0.01 for u in pred.unresolved)
-    if name == "dem_cup5000_s0":
+    if name == "dem_cup5000_s0" or (name == "dem_cup5000_s2" and n == 400):
         assert p is not None
 
 
@@ -151,6 +151,21 @@ def test_large_cup_no_mode_returned_wrong(name, n, bar):
 def test_large_cup_s0_400_points_meets_the_issue_criterion(bar):
     z, exact = _stored("dem_cup5000_s0")
     assert loaded_bar.compare(_predict_stored(z, 400, bar).modes, exact)["ok"]
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15 not met: on dem_cup5000_s0 at 400 points and the "
+                   "rig's noise the bar-like mode is returned within the tolerance (−0.17 % / "
+                   "−4.4 % at worst) but its uncertainty covers the error in 1 of 3 noise "
+                   "realisations (seed 0: error −4.7 Hz, uncertainty 2.6 Hz): every continuation "
+                   "of the ensemble shares the bias of the merged grain-like pair")
+def test_large_cup_s0_uncertainty_covers_the_error(bar):
+    z, exact = _stored("dem_cup5000_s0")
+    covered = []
+    for seed in range(3):
+        c = loaded_bar.compare(_predict_stored(z, 400, bar, seed).modes, exact)
+        covered += [abs(p.f_hz - e.f_hz) <= p.err["f_hz"] and abs(p.q - e.q) <= p.err["q"]
+                    for e, p in c["pairs"] if e.weight >= loaded_bar.MIN_WEIGHT and p is not None]
+    assert covered and sum(covered) >= 0.9 * len(covered)
 
 
 @pytest.mark.parametrize("name", CUP5000)
