@@ -19,6 +19,8 @@ Printed: method × N × noise × medium → largest |Δf_R|/f_R and |ΔQ|/Q over
 Q) or outside it, reported unresolved, or missed; spurious modes; how many returned modes'
 uncertainty covers their error; wall and CPU time per prediction (wall > CPU under load).
 
+The default's table at the rig's noise, and what it shows: README, "Loaded-bar predictions".
+
     OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3] [--methods ...]
     OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py --depth   # continuability
 """
