@@ -35,7 +35,28 @@ MIN_GAP = 0.01
 
 N_CHECK = 3
 """Direct check solves of the final model inside the build (`ReducedModel.build`)."""
-"""Direct check solves of the final model inside the build (`ReducedModel.build`)."""
+
+EXTRA = 8
+"""Arnoldi steps per shift beyond `moments`: the nested model without them gives the estimate."""
+
+NEIGHBOUR = 0.02
+"""Half-width (in ln f) over which the estimate takes the largest difference of the models."""
+
+
+def _dropped(steps, moments, extra):
+    """Steps of a block of `steps` (run for `moments` + `extra`) left out of the nested model."""
+    return max(1, round(steps * extra / (moments + extra)))
+
+
+def _neighbour_max(lnf, d, half):
+    """max of `d` over |ln f − ln f_k| ≤ `half` at every k."""
+    order = np.argsort(lnf)
+    x, y = lnf[order], d[order]
+    lo = np.searchsorted(x, x - half, side="left")
+    hi = np.searchsorted(x, x + half, side="right")
+    out = np.empty_like(d)
+    out[order] = [y[a:b].max() for a, b in zip(lo, hi, strict=True)]
+    return out
 
 
 def _scale(out):
@@ -45,26 +66,40 @@ def _scale(out):
 
 
 def orth_extend(V, X, drop=1e-10):
-    """Extend the orthonormal columns V by the columns of X (two Gram–Schmidt passes)."""
+    """Extend the orthonormal columns V by the columns of X: block Gram–Schmidt against V
+    (BLAS-3), two passes, then within the new columns; a column whose relative remainder is
+    below `drop` is left out. The kept columns, renormalised from remainders as small as
+    `drop`, get one more block pass against V and within themselves."""
+    X = np.array(X, float, ndmin=2)
+    nx = np.linalg.norm(X, axis=0)
+    X = X[:, nx > 0] / nx[nx > 0]
+    if not X.shape[1]:
+        return V
+    for _ in range(2):
+        if V.shape[1]:
+            X -= V @ (V.T @ X)
+    Q = _orth_within(X, drop)
+    if Q is None:
+        return V
+    if V.shape[1]:
+        Q -= V @ (V.T @ Q)
+    Q = _orth_within(Q, 0.5)
+    return V if Q is None else np.hstack([V, Q])
+
+
+def _orth_within(X, drop):
+    """Orthonormal columns from those of X (Gram–Schmidt, two passes), dropping a column
+    whose remainder has a norm below `drop`."""
     keep = []
     for x in X.T:
-        x = np.array(x, float)
-        nx = np.linalg.norm(x)
-        if nx == 0:
-            continue
-        x /= nx
         for _ in range(2):
-            if V.shape[1]:
-                x -= V @ (V.T @ x)
             if keep:
                 Q = np.array(keep).T
-                x -= Q @ (Q.T @ x)
+                x = x - Q @ (Q.T @ x)
         nn = np.linalg.norm(x)
         if nn > drop:
             keep.append(x / nn)
-    if not keep:
-        return V
-    return np.hstack([V, np.array(keep).T])
+    return np.array(keep).T if keep else None
 
 
 @dataclass
@@ -254,35 +289,38 @@ class ReducedModel:
 
     # construction ----------------------------------------------------------------
     @classmethod
-    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, lift=0.05,
-              split=False, verbose=False, n_check=N_CHECK):
-        """Rational Krylov by bisection of the band, until an error bound meets `tol`.
+    def build(cls, system, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, extra=EXTRA,
+              lift=0.05, split=False, verbose=False, n_check=N_CHECK):
+        """Rational Krylov by bisection of the band, until an error estimate meets `tol`.
 
-        `omega` are the frequencies the model must serve (the candidate set; complex allowed,
-        ordered by |ω| for the gaps below);
+        `omega` are the frequencies the model must serve (the candidate set; complex allowed);
         the error is |M̃_r(ω) − M̃(ω)| / |M̃(ω)| at each of them (|M̃| floored at 1e-3 max |M̃|),
         of the total M̃ or, with `split`, of every wall group.
 
-        1. Four shifts log-spaced over the band.
-        2. Every gap between neighbouring shifts (in ln f, band edges included) whose estimate
-           exceeds `tol` gets a shift in its middle. Inside a refined gap the estimate is the
-           change Δ(ω) of the model (the middle shift at least halves the error there, so the
-           new error ≤ |Δ|), outside it est + |Δ| (triangle inequality), and everywhere in a
-           pass cut short by `max_shifts`. Gaps narrower than `MIN_GAP` get a shift at their
-           worst point instead. Repeated until est ≤ `tol`.
-        3. A round-off floor: 10 × the difference between the pole–residue and the direct
+        1. Four shifts log-spaced over the band; each shift runs `moments` + `extra`
+           Arnoldi steps with its one sparse LU.
+        2. The estimate of the model (all steps) is its difference from the nested model
+           that drops the last `extra` steps of every shift, maximised over ±`NEIGHBOUR`
+           in ln f (the difference has zeros the error has not). It bounds the error
+           where the `extra` steps at least halve it (Krylov convergence at the nearest
+           shift: measured 8–100× per 8 steps at the worst point on the 500-grain cup).
+        3. Every gap between neighbouring shifts (in ln f, band edges included) whose
+           estimate exceeds `tol` gets a shift in its middle (gaps narrower than `MIN_GAP`:
+           a shift at their worst point instead); repeated until est ≤ `tol`.
+        4. A round-off floor: 10 × the difference between the pole–residue and the direct
            evaluation of the reduced model at sample candidates (at least `EST_FLOOR`).
-        4. `n_check` direct sparse solves, at the largest estimates of distinct gaps; one whose
-           true error exceeds its estimate sends its gap back to step 2 (``checks`` keeps
+        5. `n_check` direct sparse solves, at the largest estimates of distinct gaps; one whose
+           true error exceeds its estimate sends its gap back to step 3 (``checks`` keeps
            them: (ω, estimate, true error)).
 
-        The bound rests on each refinement at least halving the error inside its gap (true
-        of rational Krylov's geometric convergence once a gap's poles are resolved); a sharp
-        mode that no shift's Krylov space has seen can escape it between checks. Stops early
-        only at `max_shifts` or at the round-off floor, ``estimate`` > `tol` then says so.
-        Each shift costs one sparse LU and `moments` solves with it; shifts are lifted by
-        `lift`·|Re ω| above the axis.
+        Unlike an estimate from the change at the last refinement (the error of the model
+        before it), this one is the model's own: the tolerance is met with one refinement
+        fewer. Stops early only at `max_shifts` or at the round-off floor, ``estimate`` >
+        `tol` then says so. Each shift costs one sparse LU and `moments` + `extra` solves;
+        shifts are lifted by `lift`·|Re ω| above the axis.
         """
+        if extra < 1:
+            raise ValueError(f"`extra` must be ≥ 1 (the nested model of the estimate), got {extra}")
         t0 = time.perf_counter()
         om = np.unique(np.asarray(omega, complex).ravel())
         om = om[om != 0]
@@ -294,8 +332,9 @@ class ReducedModel:
         lnf = np.log(np.abs(cand))
         goal = max(tol, EST_FLOOR)
         shifts, sources, history, checks = [], [], [], []
-        basis = [(s.one / np.linalg.norm(s.one))[:, None]]
-        state = {"rom": None, "cur": None}
+        one = (s.one / np.linalg.norm(s.one))[:, None]
+        # the model (all steps) and the nested one (without the last `extra` of each shift)
+        state = {"full": None, "small": None, "V": one, "Vs": one}
 
         def shift_for(c):
             # shifts sit a little above the axis (σ = ω(1 + i·lift)), where M̃ is smoother: each
@@ -303,30 +342,38 @@ class ReducedModel:
             # on the 1 000-grain cup, tol 1e-7: basis 544 vs 633 at lift 0.05 vs 0)
             return complex(c) + 1j * lift * abs(complex(c).real)
 
+        def model(key, V):
+            last = state[key]
+            if last is not None and V.shape[1] == last.size:
+                return last
+            rom = cls(s, None, list(shifts), lo, hi, tol)
+            rom.V = V
+            rom._project(previous=last)
+            state[key] = rom
+            return rom
+
         def add(points):
-            """Arnoldi vectors at `points` into the basis; the new model's change (relative)."""
+            """Arnoldi vectors at `points` into both bases; the estimate of the new model."""
             for c in points:
                 sh = shift_for(c)
                 if s.params.relax:      # raw Taylor moments: ill-conditioned beyond ~8
-                    X = cls._moments(s, sh, min(moments, 8), split)
+                    blocks = cls._moments(s, sh, min(moments + extra, 8), split, blocks=True)
                 else:
-                    X = cls._arnoldi(s, sh, moments, split)
-                basis[0] = orth_extend(basis[0], np.hstack([X.real, X.imag]))
+                    blocks = cls._arnoldi(s, sh, moments + extra, split, blocks=True)
+                full = np.hstack(blocks)
+                small = np.hstack([b[:, :b.shape[1] - _dropped(b.shape[1] - 1, moments, extra)]
+                                   for b in blocks])
+                state["V"] = orth_extend(state["V"], np.hstack([full.real, full.imag]))
+                state["Vs"] = orth_extend(state["Vs"], np.hstack([small.real, small.imag]))
                 shifts.append(sh)
                 sources.append(c)
-            last, prev = state["rom"], state["cur"]
-            if last is not None and basis[0].shape[1] == last.size:
-                return np.zeros(cand.size)      # their Krylov spaces were in the basis already
-            rom = cls(s, None, list(shifts), lo, hi, tol)
-            rom.V = basis[0]
-            rom._project(previous=last)
-            cur = rom._outputs_from_states(cand, modal=True)
-            state["rom"], state["cur"] = rom, cur
-            if prev is None:
-                return np.full(cand.size, np.inf)
+            cur = model("full", state["V"])._outputs_from_states(cand, modal=True)
+            nested = model("small", state["Vs"])._outputs_from_states(cand, modal=True)
             if split:       # every group must converge
-                return np.abs(cur - prev).max(axis=1) / _scale(cur)
-            return np.abs(cur.sum(axis=1) - prev.sum(axis=1)) / _scale(cur)
+                d = np.abs(cur - nested).max(axis=1) / _scale(cur)
+            else:
+                d = np.abs(cur.sum(axis=1) - nested.sum(axis=1)) / _scale(cur)
+            return np.maximum(_neighbour_max(lnf, d, NEIGHBOUR), EST_FLOOR)
 
         def gaps():
             """(lo, hi) in ln f of the intervals between neighbouring shifts and band edges."""
@@ -338,12 +385,13 @@ class ReducedModel:
         nfirst = min(4, cand.size)
         est = add(list(dict.fromkeys(
             cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst))))
+        history.append((len(shifts), state["V"].shape[1], float(est.max())))
         while True:
             if est.max() <= goal:
-                est = np.maximum(est, cls._roundoff(state["rom"], cand))
+                est = np.maximum(est, cls._roundoff(state["full"], cand))
                 if est.max() > goal:
                     break               # the round-off floor: more shifts cannot help
-                checks = cls._checks(state["rom"], cand, est, sources, n_check)
+                checks = cls._checks(state["full"], cand, est, sources, n_check)
                 failed = [w for w, e, err in checks if err > e]
                 if not failed:
                     break
@@ -354,36 +402,31 @@ class ReducedModel:
                             est[(lnf >= a) & (lnf <= b)] = np.inf
             if len(shifts) >= max_shifts:
                 break
-            todo = []               # (its largest estimate, middle, candidates) of each gap
+            todo = []               # (its largest estimate, middle) of each gap
             for a, b in gaps():
                 inside = (lnf >= a) & (lnf <= b)
                 if b - a < MIN_GAP or not inside.any() or est[inside].max() <= goal:
                     continue
                 k = np.flatnonzero(inside)[np.argmin(np.abs(lnf[inside] - (a + b) / 2))]
-                todo.append((est[inside].max(), cand[k], inside))
+                todo.append((est[inside].max(), cand[k]))
             if not todo:            # only narrow gaps left: a shift at the worst point itself
                 k = int(np.argmax(est))
                 if np.any(np.abs(np.asarray(sources) - cand[k]) <= 1e-12 * abs(cand[k])):
                     break           # a shift already: nothing more to add
-                todo = [(est[k], cand[k], np.abs(lnf - lnf[k]) <= MIN_GAP)]
-            complete = len(todo) <= max_shifts - len(shifts)
+                todo = [(est[k], cand[k])]
             todo = sorted(todo, key=lambda g: -g[0])[:max_shifts - len(shifts)]
-            # a truncated pass (at `max_shifts`) leaves worse gaps beside refined ones, whose
-            # error need not halve: the triangle inequality only
-            refined = np.any([g[2] for g in todo], axis=0) & complete
-            d = add([g[1] for g in todo])
-            est = np.maximum(np.where(refined, d, est + d), EST_FLOOR)
-            history.append((len(shifts), basis[0].shape[1], float(est.max())))
+            est = add([g[1] for g in todo])
+            history.append((len(shifts), state["V"].shape[1], float(est.max())))
             if callable(verbose):   # a progress callback f(shifts, max_shifts, estimate)
                 verbose(len(shifts), max_shifts, float(est.max()))
             elif verbose:
-                print(f"  shift {len(shifts)}: basis {basis[0].shape[1]}, estimate "
+                print(f"  shift {len(shifts)}: basis {state['V'].shape[1]}, estimate "
                       f"{est.max():.2e}, {time.perf_counter() - t0:.0f} s", flush=True)
         if est.max() > goal:
             why = "max_shifts" if len(shifts) >= max_shifts else "the round-off floor"
-            warnings.warn(f"reduced model: error bound {est.max():.1e} above tol {tol:.1e} after "
-                          f"{len(shifts)} shifts ({why})", RuntimeWarning, stacklevel=3)
-        rom = state["rom"]
+            warnings.warn(f"reduced model: error estimate {est.max():.1e} above tol {tol:.1e} "
+                          f"after {len(shifts)} shifts ({why})", RuntimeWarning, stacklevel=3)
+        rom = state["full"]
         rom.shifts = list(shifts)       # every factorisation made (some may add nothing)
         rom.estimates = est
         rom.estimate = float(est.max())
@@ -394,7 +437,7 @@ class ReducedModel:
         return rom
 
     @staticmethod
-    def _roundoff(rom, cand, n=64):
+    def _roundoff(rom, cand, n=24):
         """Round-off floor of the model: 10 × max |pole–residue − direct reduced solve| /
         |M̃| at `n` candidates spread over the set (at least `EST_FLOOR`)."""
         k = np.unique(np.linspace(0, cand.size - 1, min(n, cand.size)).round().astype(int))
@@ -421,7 +464,7 @@ class ReducedModel:
         return [(complex(w[i]), float(est[k]), float(err[i])) for i, k in enumerate(picks)]
 
     @staticmethod
-    def _arnoldi(s, sh, steps, split):
+    def _arnoldi(s, sh, steps, split, blocks=False):
         """Shift-invert Arnoldi on the linearised pencil, one sparse LU at the shift.
 
         With s = −iω the equations read (K + sB + s²M) y = b, linearised for z = (y, s y) as
@@ -431,6 +474,7 @@ class ReducedModel:
         Taylor moments). Only the displacement halves z₁ enter the real basis V: they span the
         second-order Krylov space, and the velocity halves add little for twice the size
         (measured on the 1 000-grain cup: the same error with 13 % fewer columns).
+        With `blocks`, a list of one array per start vector (b, then the outputs with `split`).
         """
         lu = s.factor(sh)
         sig = -1j * complex(sh)
@@ -457,12 +501,13 @@ class ReducedModel:
                 if nw < 1e-13:
                     break
                 Z.append(w / nw)
-            cols.extend(z[:s.n_dof] for z in Z)
-        return np.array(cols).T
+            cols.append(np.array([z[:s.n_dof] for z in Z]).T)
+        return cols if blocks else np.hstack(cols)
 
     @staticmethod
-    def _moments(s, sh, moments, split):
-        """Taylor moments x_j of A(σ+h)⁻¹ r at the shift σ, for r = b and r = c_g(σ)."""
+    def _moments(s, sh, moments, split, blocks=False):
+        """Taylor moments x_j of A(σ+h)⁻¹ r at the shift σ, for r = b and r = c_g(σ) (with
+        `blocks`, a list of one array per r)."""
         lu = s.factor(sh)
         p = s.params
         # Taylor coefficients of φ_k at σ: const, −iω, −ω², relax
@@ -499,5 +544,5 @@ class ReducedModel:
                 for k in range(1, j + 1):
                     acc += h**k * apply_k(k, xs[j - k])
                 xs.append(-lu.solve(acc))
-            cols.extend(xs)
-        return np.array(cols).T
+            cols.append(np.array(xs).T)
+        return cols if blocks else np.hstack(cols)
