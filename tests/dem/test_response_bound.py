@@ -2,8 +2,9 @@
 
 On the committed 500-grain cup through its main resonance (100 Hz–10 kHz, 300 frequencies,
 |M̃| from 3.2 M₀ at the peak down to 0.16 M₀), against direct sparse solves at every 10th
-frequency, errors relative to |M̃(ω)|. The change-based estimate this replaces reported
-3.8e-7 for a true error of 8.5e-6 here (tol 1e-6, 1 000 frequencies).
+frequency, errors relative to |M̃(ω)|. The change-based estimate of two sessions ago reported
+3.8e-7 for a true error of 8.5e-6 here (tol 1e-6, 1 000 frequencies); the bisection bound of
+the last one held but delivered 7.4e-13 for 1e-6 (13 shifts, the nested-model estimate: 7).
 """
 
 import numpy as np
@@ -33,8 +34,8 @@ def _estimate_and_true(cup, **kw):
 
 
 def test_asking_1e6_delivers_1e6_and_the_estimate_bounds_the_error(cup):
-    """Measured: estimate 6.8e-7 ≤ tol, true max 7.4e-13, estimate/true ≥ 7.8 at every
-    checked frequency; the build's own three check solves pass (error ≤ their estimate)."""
+    """Measured: 7 shifts, estimate 6.7e-7 ≤ tol, true max 3.8e-9, estimate/true ≥ 15 at every
+    checked frequency (median 340); the build's own three check solves pass."""
     rom, est, true = _estimate_and_true(cup, tol=1e-6)
     assert rom.estimate <= 1e-6
     assert true.max() <= 1e-6
@@ -43,11 +44,10 @@ def test_asking_1e6_delivers_1e6_and_the_estimate_bounds_the_error(cup):
 
 
 def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
-    """A model cut short at 11 shifts of 6 Arnoldi steps (error ~1e-3, far from converged)
-    still reports an estimate above its true error everywhere: measured estimate 0.21, true
-    max 3.6e-3, estimate/true ≥ 8.6 (6.3 over all 1 000 frequencies of the benchmark band).
-    Without the rule for a pass cut short the ratio was 0.55 there."""
-    with pytest.warns(RuntimeWarning, match="error bound"):
-        rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=11, moments=6)
-    assert rom.estimate > 1e-6 and true.max() > 1e-5      # stopped early, and says so
+    """A model cut short at 4 shifts of 6 + 8 Arnoldi steps (error ~1e-2, far from converged)
+    still reports an estimate above its true error everywhere: measured estimate 0.24, true
+    max 1.9e-2, estimate/true ≥ 7.4."""
+    with pytest.warns(RuntimeWarning, match="error estimate"):
+        rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=4, moments=6)
+    assert rom.estimate > 1e-6 and true.max() > 1e-3      # stopped early, and says so
     assert np.all(est >= true)
