@@ -3,7 +3,7 @@
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_response.py [--packing cup:10000]
-        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 12] [--moments 24]
+        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 40] [--moments 24]
         [--damping local] [--tol 1e-4 1e-6 1e-8]
 
 `--packing` is ``cup:N`` (our engine's cup of N grains, seed 0, poured once and cached: about
@@ -11,13 +11,15 @@ Usage::
 ``tests/data/cup500.h5``) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
 contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then
 
-- direct: sparse LU + solve at `n-ref` of the `n-freq` log-spaced frequencies (the reference;
-  ``--n-ref 0``: all of them), timed; the time for all `n-freq` is the mean per frequency ×
-  `n-freq` (extrapolated when `n-ref` < `n-freq`, stated as such);
+- direct: sparse LU + solve at `n-ref` of the `n-freq` log-spaced frequencies, spread over the
+  band (the reference; ``--n-ref 0``: all of them), timed; the time for all `n-freq` is the
+  mean per frequency × `n-freq` (scaled from the subset when `n-ref` < `n-freq`, stated so);
 - for each `--tol`: the reduced model over the `n-freq` frequencies (build time, shifts =
   sparse factorisations, basis size, evaluation time), its error bound (`ReducedModel.build`)
   and its true error against the direct solves, relative to |M̃(ω)| at each frequency: time
-  against error in one table, then estimate/true per decade of the band.
+  against error in one table, then estimate/true per half decade of the band, and a last line
+  on the target of issue 14 (≥ 50× at ≤ 1e-6 with the estimate ≥ the true error at every
+  checked frequency) for each tolerance ≤ 1e-6.
 
 CPU time (process time, all threads) is printed beside wall time: the machine is shared.
 """
@@ -33,7 +35,7 @@ import numpy as np
 
 from simulators.dem import read_lammps_data
 from simulators.dem.packing import Packing
-from simulators.dem.reduced_model import ReducedModel
+from simulators.dem.reduced_model import EXTRA, ReducedModel
 from simulators.dem.response import linear_response
 
 
@@ -53,10 +55,12 @@ def main(argv=None):
     ap.add_argument("--n-freq", type=int, default=1000)
     ap.add_argument("--f-lo", type=float, default=100.0)
     ap.add_argument("--f-hi", type=float, default=10000.0)
-    ap.add_argument("--n-ref", type=int, default=12, help="direct solves (0: every frequency)")
+    ap.add_argument("--n-ref", type=int, default=40, help="direct solves (0: every frequency)")
     ap.add_argument("--damping", default="local")
     ap.add_argument("--tol", type=float, nargs="+", default=[1e-6])
     ap.add_argument("--moments", type=int, default=24, help="Arnoldi steps per shift")
+    ap.add_argument("--extra", type=int, default=EXTRA,
+                    help="further steps per shift, left out of the estimate's nested model")
     a = ap.parse_args(argv)
     _rom_vs_direct(a)
     return 0
@@ -93,11 +97,12 @@ def _rom_vs_direct(a):
     ref = sysm.direct(om[idx])
     dw, dc = _since(t)
     per_w, per_c = dw / len(idx), dc / len(idx)
-    extra = "" if len(idx) == a.n_freq else " (extrapolated)"
-    print(f"direct: {len(idx)} frequencies in {dw:.1f} s (cpu {dc:.1f} s): {per_w * 1e3:.1f} ms "
-          f"per frequency; all {a.n_freq}: {per_w * a.n_freq:.1f} s{extra}")
+    how = "measured" if len(idx) == a.n_freq else f"scaled from {len(idx)} frequencies"
+    print(f"direct: {len(idx)} frequencies in {dw:.1f} s (cpu {dc:.1f} s): {per_w:.2f} s "
+          f"(cpu {per_c:.2f} s) per frequency; all {a.n_freq}: {per_w * a.n_freq:.0f} s (cpu "
+          f"{per_c * a.n_freq:.0f} s), {how}; load {os.getloadavg()[0]:.1f}")
     print(f"{a.n_freq} frequencies {a.f_lo:g}–{a.f_hi:g} Hz, damping {a.damping!r}, "
-          f"{a.moments} Arnoldi steps per shift; errors relative to |M̃(ω)|, true = direct at "
+          f"{a.moments} + {a.extra} Arnoldi steps per shift; errors relative to |M̃(ω)|, true = direct at "
           f"{len(idx)} frequencies")
     print()
     head = (f"{'tol':>7s} {'shifts':>6s} {'basis':>5s} {'build s':>8s} {'cpu s':>7s} "
@@ -109,7 +114,7 @@ def _rom_vs_direct(a):
     bands = []
     for tol in a.tol:
         t = _clock()
-        rom = ReducedModel.build(sysm, om, tol=tol, moments=a.moments)
+        rom = ReducedModel.build(sysm, om, tol=tol, moments=a.moments, extra=a.extra)
         bw, bc = _since(t)
         t = _clock()
         res = rom.evaluate(om)
@@ -122,13 +127,14 @@ def _rom_vs_direct(a):
         print(f"{tol:7.0e} {len(rom.shifts):6d} {rom.size:5d} {bw:8.1f} {bc:7.1f} {ew:6.2f} "
               f"{rom.estimate:9.2e} {true.max():9.2e} {ratio.min():8.2g} {np.median(ratio):8.2g} "
               f"{n_ok:>4d}/{len(rom.checks):<3d} {sw:4.1f}x {sc:4.1f}x", flush=True)
-        bands.append((tol, est, true))
+        bands.append((tol, est, true, sw, sc))
+    print(f"load {os.getloadavg()[0]:.1f} after the reduced models")
     print()
     edges = np.geomspace(a.f_lo, a.f_hi, int(round(np.log10(a.f_hi / a.f_lo) * 2)) + 1)
     print("estimate/true by band (min, median) and the largest true error in it")
     print(f"{'tol':>7s} " + " ".join(f"{lo:>6.0f}-{hi:<6.0f}Hz{'':6s}"
                                       for lo, hi in zip(edges[:-1], edges[1:], strict=True)))
-    for tol, est, true in bands:
+    for tol, est, true, _, _ in bands:
         cells = []
         for lo, hi in zip(edges[:-1], edges[1:], strict=True):
             sel = (f[idx] >= lo) & (f[idx] <= hi)
@@ -138,6 +144,14 @@ def _rom_vs_direct(a):
             r = est[sel] / np.maximum(true[sel], 1e-300)
             cells.append(f"{r.min():6.1f} {np.median(r):6.0f} {true[sel].max():7.1e}")
         print(f"{tol:7.0e} " + " ".join(cells))
+    print()
+    for tol, est, true, sw, sc in bands:
+        if tol <= 1e-6:
+            ok = sw >= 50 and sc >= 50 and true.max() <= 1e-6 and np.all(est >= true)
+            print(f"target (≥ 50× at ≤ 1e-6, estimate ≥ true at all {len(idx)} checked), tol "
+                  f"{tol:.0e}: speed-up {sw:.1f}x wall, {sc:.1f}x cpu; true max {true.max():.2e}; "
+                  f"estimate ≥ true at {int(np.sum(est >= true))}/{len(idx)}: "
+                  f"{'met' if ok else 'not met'}")
     M0 = pk.total_mass
     k = int(np.argmax(res["total"].imag))
     print()

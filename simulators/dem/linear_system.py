@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from analysis.contacts import effective_shear, effective_young
-from simulators.dem.reduced_model import ROM_TOL, ReducedModel
+from simulators.dem.reduced_model import EXTRA, ROM_TOL, ReducedModel
 from simulators.dem.response_params import (
     ResponseParams,
     contact_radius,
@@ -336,7 +336,8 @@ class LinearResponse:
         return float(np.sqrt(np.median(d[ok] / mm[ok]))) if ok.any() else 1.0
 
     # ------------------------------------------------------------ reduced model
-    def rom(self, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, split=False, verbose=False):
+    def rom(self, omega, *, tol=ROM_TOL, max_shifts=60, moments=24, extra=EXTRA, split=False,
+            verbose=False):
         """A rational Krylov reduced model valid over `omega` (kept with the system; see
         `ReducedModel`). Its memory counts in `nbytes` and thus in the cache's bound."""
         om = np.atleast_1d(np.asarray(omega, complex)).ravel()
@@ -345,7 +346,7 @@ class LinearResponse:
             if r.lo <= lo and r.hi >= hi and r.tol <= tol and r.covers(om):
                 return r
         r = ReducedModel.build(self, om, tol=tol, max_shifts=max_shifts, moments=moments,
-                               split=split, verbose=verbose)
+                               extra=extra, split=split, verbose=verbose)
         self._roms.append(r)
         if self.on_grow is not None:
             self.on_grow(self)

@@ -1,8 +1,9 @@
 """Reduced-order model of a linearised packing: rational Krylov projection on a real basis.
 
 Moment matching at complex shifts (shift-invert Arnoldi on the linearised pencil, one sparse LU
-per shift) placed by bisection of the band in ln f until an error bound meets the tolerance at
-every requested frequency (`ReducedModel.build`), a real orthonormal basis V that contains the
+per shift) placed by bisection of the band in ln f until an error estimate (the model against
+its nested model without the last Arnoldi steps of every shift) meets the tolerance at every
+requested frequency (`ReducedModel.build`), a real orthonormal basis V that contains the
 rigid translation: the reduced pencil Vᵀ A(ω) V keeps the symmetry M̃(−ω*) = M̃*(ω), passivity
 and stability of the full one, and is evaluated in pole–residue form (paper Eq. `normal`).
 """
@@ -21,17 +22,18 @@ from simulators.dem.blas_threads import single_thread_blas
 if TYPE_CHECKING:   # the system imports this module to build its models
     from simulators.dem.linear_system import LinearResponse
 
-__all__ = ["ReducedModel", "orth_extend", "ROM_TOL"]
+__all__ = ["ReducedModel", "orth_extend", "ROM_TOL", "EXTRA"]
 
 ROM_TOL = 1e-9
-"""Default tolerance of the reduced model: bound on |M̃_r(ω) − M̃(ω)| / |M̃(ω)| at every candidate."""
+"""Default tolerance of the reduced model: its error estimate, |M̃_r(ω) − M̃(ω)| / |M̃(ω)|, at
+every candidate."""
 
 EST_FLOOR = 1e-12
 """Smallest error estimate reported: the round-off of the projected and the direct solves
 (measured 1e-15–1e-13 relative on the committed 300- and 500-grain packings)."""
 
 MIN_GAP = 0.01
-"""Narrowest gap between shifts (in ln f) that the bound's refinement splits."""
+"""Narrowest gap between shifts (in ln f) that the refinement splits."""
 
 N_CHECK = 3
 """Direct check solves of the final model inside the build (`ReducedModel.build`)."""
