@@ -51,3 +51,17 @@ def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
         rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=4, moments=6)
     assert rom.estimate > 1e-6 and true.max() > 1e-3      # stopped early, and says so
     assert np.all(est >= true)
+
+
+def test_the_estimate_bounds_the_error_on_a_box_through_its_resonances():
+    """The 300-grain box (μ = 0.5) over 2–100 kHz (|M̃| from 2.3 M₀ down to 0.24 M₀), tol 1e-8:
+    measured 7 shifts, estimate 2.6e-9, true max 2.1e-11, estimate/true ≥ 9.3 at every 10th of
+    300 frequencies (tol 1e-6: 6 shifts, true 2.3e-11, ratio ≥ 6.4)."""
+    omega = 2 * np.pi * np.geomspace(2e3, 1e5, 300)
+    sysm = linear_response(committed_packing("box300_mu05"))
+    ref = sysm.direct(omega[CHECKED])["total"]
+    rom = ReducedModel.build(sysm, omega, tol=1e-8)
+    true = np.abs(rom.evaluate(omega)["total"][CHECKED] - ref) / np.abs(ref)
+    assert rom.estimate <= 1e-8
+    assert true.max() <= 1e-8
+    assert np.all(rom.estimates[CHECKED] >= true)
