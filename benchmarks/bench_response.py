@@ -9,7 +9,8 @@ Usage::
 `--packing` is ``cup:N`` (our engine's cup of N grains, seed 0, poured once and cached: about
 25 min for 10 000 grains), a packing file read by `Packing.load` (``*.h5``, e.g. the committed
 ``tests/data/cup500.h5``) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
-contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then
+contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then (the
+models first, so that their figures come before the long reference)
 
 - direct: sparse LU + solve at `n-ref` of the `n-freq` log-spaced frequencies, spread over the
   band (the reference; ``--n-ref 0``: all of them), timed; the time for all `n-freq` is the
@@ -90,11 +91,31 @@ def _rom_vs_direct(a):
     f = np.geomspace(a.f_lo, a.f_hi, a.n_freq)
     om = 2 * np.pi * f
 
+    # the reduced models first (their numbers are printed as soon as they are built)
+    models = []
+    for tol in a.tol:
+        t = _clock()
+        rom = ReducedModel.build(sysm, om, tol=tol, moments=a.moments, extra=a.extra)
+        bw, bc = _since(t)
+        t = _clock()
+        res = rom.evaluate(om)
+        ew, ec = _since(t)
+        print(f"reduced model, tol {tol:.0e}: {len(rom.shifts)} shifts, basis {rom.size}, build "
+              f"{bw:.1f} s (cpu {bc:.1f} s), evaluation at {a.n_freq} frequencies {ew:.2f} s "
+              f"(cpu {ec:.2f} s), estimate {rom.estimate:.2e}; load {os.getloadavg()[0]:.1f}",
+              flush=True)
+        models.append((tol, rom, res, bw, bc, ew, ec))
+
     # reference: direct solves at n_ref frequencies spread over the band (or all)
     n_ref = a.n_freq if a.n_ref <= 0 else min(a.n_ref, a.n_freq)
     idx = np.unique(np.linspace(0, a.n_freq - 1, n_ref).round().astype(int))
     t = _clock()
-    ref = sysm.direct(om[idx])
+    ref = {"total": np.zeros(len(idx), complex)}
+    for k, i in enumerate(idx):
+        ref["total"][k] = sysm.direct(om[i : i + 1])["total"][0]
+        if (k + 1) % 10 == 0 and k + 1 < len(idx):
+            w, c = _since(t)
+            print(f"  direct: {k + 1}/{len(idx)} in {w:.0f} s (cpu {c:.0f} s)", flush=True)
     dw, dc = _since(t)
     per_w, per_c = dw / len(idx), dc / len(idx)
     how = "measured" if len(idx) == a.n_freq else f"scaled from {len(idx)} frequencies"
@@ -102,8 +123,9 @@ def _rom_vs_direct(a):
           f"(cpu {per_c:.2f} s) per frequency; all {a.n_freq}: {per_w * a.n_freq:.0f} s (cpu "
           f"{per_c * a.n_freq:.0f} s), {how}; load {os.getloadavg()[0]:.1f}")
     print(f"{a.n_freq} frequencies {a.f_lo:g}–{a.f_hi:g} Hz, damping {a.damping!r}, "
-          f"{a.moments} + {a.extra} Arnoldi steps per shift; errors relative to |M̃(ω)|, true = direct at "
-          f"{len(idx)} frequencies")
+          f"{a.moments} + {a.extra} Arnoldi steps per shift; errors relative to |M̃(ω)|, "
+          f"true = direct at {len(idx)} frequencies; speed-up = direct time for all "
+          f"{a.n_freq} / (build + evaluation)")
     print()
     head = (f"{'tol':>7s} {'shifts':>6s} {'basis':>5s} {'build s':>8s} {'cpu s':>7s} "
             f"{'eval s':>6s} {'estimate':>9s} {'true':>9s} {'est/true':>17s} {'checks':>8s} "
@@ -112,13 +134,7 @@ def _rom_vs_direct(a):
     print(f"{'':42s} {'max':>9s} {'max':>9s} {'min':>8s} {'median':>8s} {'ok':>8s} "
           f"{'wall':>4s} {'cpu':>4s}")
     bands = []
-    for tol in a.tol:
-        t = _clock()
-        rom = ReducedModel.build(sysm, om, tol=tol, moments=a.moments, extra=a.extra)
-        bw, bc = _since(t)
-        t = _clock()
-        res = rom.evaluate(om)
-        ew, ec = _since(t)
+    for tol, rom, res, bw, bc, ew, ec in models:
         est = rom.estimates[np.searchsorted(rom.candidates.real, om[idx])]
         true = np.abs(res["total"][idx] - ref["total"]) / np.abs(ref["total"])
         ratio = est / np.maximum(true, 1e-300)
@@ -128,7 +144,6 @@ def _rom_vs_direct(a):
               f"{rom.estimate:9.2e} {true.max():9.2e} {ratio.min():8.2g} {np.median(ratio):8.2g} "
               f"{n_ok:>4d}/{len(rom.checks):<3d} {sw:4.1f}x {sc:4.1f}x", flush=True)
         bands.append((tol, est, true, sw, sc))
-    print(f"load {os.getloadavg()[0]:.1f} after the reduced models")
     print()
     edges = np.geomspace(a.f_lo, a.f_hi, int(round(np.log10(a.f_hi / a.f_lo) * 2)) + 1)
     print("estimate/true by band (min, median) and the largest true error in it")
