@@ -6,7 +6,7 @@ The public entry points (`effective_mass`, `linear_response`, `LinearResponse`, 
 - `simulators.dem.response_params`: `ResponseParams`, Hertz/Mindlin tangent stiffnesses;
 - `simulators.dem.linear_system`: `LinearResponse`, assembly of K, B, M, outputs, direct solves;
 - `simulators.dem.sparse_lu`: nested-dissection ordering and SuperLU of A(ω);
-- `simulators.dem.reduced_model`: `ReducedModel`, the rational Krylov model and its error bound;
+- `simulators.dem.reduced_model`: `ReducedModel`, the rational Krylov model and its error estimate;
 - `simulators.dem.response_cache`: `linear_response`, the memory-bounded cache of systems;
 - `simulators.dem.blas_threads`: one BLAS thread around SuperLU (threadpoolctl).
 
@@ -33,8 +33,9 @@ global damping force (K_iw = −iω B_w for every grain, §`sec:simulations`).
 
 Solvers: `method="direct"` factorises A(ω) (scipy.sparse.linalg.splu) at each ω — the
 reference; `method="rom"` builds a reduced-order model by rational Krylov projection (moment
-matching at complex shifts placed by bisection of the band until an error bound meets the
-tolerance, a real orthonormal basis that contains the rigid translation 1): the reduced pencil
+matching at complex shifts placed by bisection of the band until an error estimate — the model
+against its nested model without the last Arnoldi steps of each shift, checked by three direct
+solves — meets the tolerance, a real orthonormal basis that contains the rigid translation 1): the reduced pencil
 keeps the symmetry M̃(−ω*) = M̃*(ω), passivity and stability of the full one, and is evaluated
 in pole–residue form (Eq. `normal`).
 
@@ -85,8 +86,9 @@ def effective_mass(packing, omega, *, damping="local", split=False, method="auto
     method : {"auto", "direct", "rom"}
         Per-frequency sparse LU (reference), the reduced model, or direct for ≤ 8 points.
     rom_tol : float
-        Tolerance of the reduced model: its error bound, |ΔM̃(ω)| / |M̃(ω)| at every
-        frequency of `omega`, is at most this (`ReducedModel.build`).
+        Tolerance of the reduced model: its error estimate, |ΔM̃(ω)| / |M̃(ω)| at every
+        frequency of `omega`, is at most this (`ReducedModel.build`; measured ≥ 4.9× the
+        true error at every checked frequency on the tested packings).
     **params
         Further `ResponseParams` fields (restitution, beta, drag_rate, air, sliding, ...).
 
