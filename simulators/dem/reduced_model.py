@@ -92,16 +92,17 @@ def orth_extend(V, X, drop=1e-10):
 def _orth_within(X, drop):
     """Orthonormal columns from those of X (Gram–Schmidt, two passes), dropping a column
     whose remainder has a norm below `drop`."""
-    keep = []
+    Q = np.empty_like(X)
+    m = 0
     for x in X.T:
         for _ in range(2):
-            if keep:
-                Q = np.array(keep).T
-                x = x - Q @ (Q.T @ x)
+            if m:
+                x = x - Q[:, :m] @ (x @ Q[:, :m])
         nn = np.linalg.norm(x)
         if nn > drop:
-            keep.append(x / nn)
-    return np.array(keep).T if keep else None
+            Q[:, m] = x / nn
+            m += 1
+    return Q[:, :m] if m else None
 
 
 @dataclass
@@ -486,24 +487,28 @@ class ReducedModel:
             for v in s.out_vectors(sh):
                 if np.any(v):
                     starts.append(v.astype(complex))
+        n = s.n_dof
         cols = []
         for k, b0 in enumerate(starts):
             nsteps = steps if k == 0 else max(steps // 2, 1)
+            Z = np.empty((2 * n, nsteps + 1), complex)   # the Arnoldi vectors, columns
             w1 = -lu.solve(b0)
-            Z = [np.concatenate([w1, sig * w1])]
-            Z[0] /= np.linalg.norm(Z[0])
+            Z[:, 0] = np.concatenate([w1, sig * w1])
+            Z[:, 0] /= np.linalg.norm(Z[:, 0])
+            m = 1
             for _ in range(nsteps):
-                z1, z2 = Z[-1][:s.n_dof], Z[-1][s.n_dof:]
+                z1, z2 = Z[:n, m - 1], Z[n:, m - 1]
                 w1 = -lu.solve(s.M @ z2 + Bsum @ z1 + sig * (s.M @ z1))
                 w = np.concatenate([w1, z1 + sig * w1])
-                Q = np.array(Z).T
-                for _ in range(2):
-                    w = w - Q @ (Q.conj().T @ w)
+                Q = Z[:, :m]
+                for _ in range(2):      # Qᴴw as (wᴴQ)*: no conjugate copy of Q
+                    w = w - Q @ (w.conj() @ Q).conj()
                 nw = np.linalg.norm(w)
                 if nw < 1e-13:
                     break
-                Z.append(w / nw)
-            cols.append(np.array([z[:s.n_dof] for z in Z]).T)
+                Z[:, m] = w / nw
+                m += 1
+            cols.append(Z[:n, :m].copy())
         return cols if blocks else np.hstack(cols)
 
     @staticmethod

@@ -47,7 +47,7 @@ def factor(A, perm):
     with single_thread_blas():
         lu = spla.splu(Ap, permc_spec="NATURAL", diag_pivot_thresh=0.01,
                        options={"SymmetricMode": True})
-    return PermutedLU(lu, perm)
+    return PermutedLU(lu, perm, np.iscomplexobj(Ap.data))
 
 
 def metis_order(G, grains):
@@ -93,11 +93,16 @@ def bisection_order(G, pos, grains):
 class PermutedLU:
     """An LU of P A Pᵀ that solves A x = b (real or complex b; x real only for real A and b)."""
 
-    def __init__(self, lu, perm):
+    def __init__(self, lu, perm, is_complex=None):
         self.lu = lu
         self.perm = perm
-        self.nnz = lu.L.nnz + lu.U.nnz
-        self.complex = np.iscomplexobj(lu.L.data)
+        # L and U are copies made on access (0.2 s at 30 k DOF): not for every factorisation
+        self.complex = np.iscomplexobj(lu.L.data) if is_complex is None else bool(is_complex)
+
+    @property
+    def nnz(self):
+        """Entries of L + U (the fill)."""
+        return self.lu.L.nnz + self.lu.U.nnz
 
     def solve(self, b):
         b = np.asarray(b)

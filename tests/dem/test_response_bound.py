@@ -34,8 +34,8 @@ def _estimate_and_true(cup, **kw):
 
 
 def test_asking_1e6_delivers_1e6_and_the_estimate_bounds_the_error(cup):
-    """Measured: 7 shifts, estimate 6.7e-7 ≤ tol, true max 3.8e-9, estimate/true ≥ 15 at every
-    checked frequency (median 340); the build's own three check solves pass."""
+    """Measured: 7 shifts, estimate 7.2e-7 ≤ tol, true max 2.7e-9, estimate/true ≥ 12 at every
+    checked frequency (median 350); the build's own three check solves pass."""
     rom, est, true = _estimate_and_true(cup, tol=1e-6)
     assert rom.estimate <= 1e-6
     assert true.max() <= 1e-6
@@ -45,8 +45,8 @@ def test_asking_1e6_delivers_1e6_and_the_estimate_bounds_the_error(cup):
 
 def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
     """A model cut short at 4 shifts of 6 + 8 Arnoldi steps (error ~1e-2, far from converged)
-    still reports an estimate above its true error everywhere: measured estimate 0.24, true
-    max 1.9e-2, estimate/true ≥ 7.4."""
+    still reports an estimate above its true error everywhere: measured estimate 0.23, true
+    max 1.8e-2, estimate/true ≥ 7.1."""
     with pytest.warns(RuntimeWarning, match="error estimate"):
         rom, est, true = _estimate_and_true(cup, tol=1e-6, max_shifts=4, moments=6)
     assert rom.estimate > 1e-6 and true.max() > 1e-3      # stopped early, and says so
@@ -55,8 +55,8 @@ def test_the_estimate_bounds_the_error_of_a_model_stopped_early(cup):
 
 def test_the_estimate_bounds_the_error_on_a_box_through_its_resonances():
     """The 300-grain box (μ = 0.5) over 2–100 kHz (|M̃| from 2.3 M₀ down to 0.24 M₀), tol 1e-8:
-    measured 7 shifts, estimate 2.6e-9, true max 2.1e-11, estimate/true ≥ 9.3 at every 10th of
-    300 frequencies (tol 1e-6: 6 shifts, true 2.3e-11, ratio ≥ 6.4)."""
+    measured 7 shifts, estimate 2.5e-9, true max 2.2e-11, estimate/true ≥ 8.7 at every 10th of
+    300 frequencies (tol 1e-6: 6 shifts, true 2.3e-11, ratio ≥ 5.4)."""
     omega = 2 * np.pi * np.geomspace(2e3, 1e5, 300)
     sysm = linear_response(committed_packing("box300_mu05"))
     ref = sysm.direct(omega[CHECKED])["total"]
