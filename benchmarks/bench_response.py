@@ -111,9 +111,10 @@ def _rom_vs_direct(a):
     idx = np.unique(np.linspace(0, a.n_freq - 1, n_ref).round().astype(int))
     t = _clock()
     ref = {"total": np.zeros(len(idx), complex)}
+    every = max(10, len(idx) // 4)
     for k, i in enumerate(idx):
         ref["total"][k] = sysm.direct(om[i : i + 1])["total"][0]
-        if (k + 1) % 10 == 0 and k + 1 < len(idx):
+        if (k + 1) % every == 0 and k + 1 < len(idx):
             w, c = _since(t)
             print(f"  direct: {k + 1}/{len(idx)} in {w:.0f} s (cpu {c:.0f} s)", flush=True)
     dw, dc = _since(t)
