@@ -388,7 +388,16 @@ class ReducedModel:
         nfirst = min(4, cand.size)
         est = add(list(dict.fromkeys(
             cand[order[int(round((k + 0.5) * (len(order) - 1) / nfirst))]] for k in range(nfirst))))
-        history.append((len(shifts), state["V"].shape[1], float(est.max())))
+
+        def report():
+            history.append((len(shifts), state["V"].shape[1], float(est.max())))
+            if callable(verbose):   # a progress callback f(shifts, max_shifts, estimate)
+                verbose(len(shifts), max_shifts, float(est.max()))
+            elif verbose:
+                print(f"  shift {len(shifts)}: basis {state['V'].shape[1]}, estimate "
+                      f"{est.max():.2e}, {time.perf_counter() - t0:.0f} s", flush=True)
+
+        report()
         while True:
             if est.max() <= goal:
                 est = np.maximum(est, cls._roundoff(state["full"], cand))
@@ -419,12 +428,7 @@ class ReducedModel:
                 todo = [(est[k], cand[k])]
             todo = sorted(todo, key=lambda g: -g[0])[:max_shifts - len(shifts)]
             est = add([g[1] for g in todo])
-            history.append((len(shifts), state["V"].shape[1], float(est.max())))
-            if callable(verbose):   # a progress callback f(shifts, max_shifts, estimate)
-                verbose(len(shifts), max_shifts, float(est.max()))
-            elif verbose:
-                print(f"  shift {len(shifts)}: basis {state['V'].shape[1]}, estimate "
-                      f"{est.max():.2e}, {time.perf_counter() - t0:.0f} s", flush=True)
+            report()
         if est.max() > goal:
             why = "max_shifts" if len(shifts) >= max_shifts else "the round-off floor"
             warnings.warn(f"reduced model: error estimate {est.max():.1e} above tol {tol:.1e} "
