@@ -3,11 +3,11 @@
 Usage::
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/bench_response.py [--packing cup:10000]
-        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 40] [--moments 24]
+        [--n-freq 1000] [--f-lo 100] [--f-hi 10000] [--n-ref 40] [--moments 40]
         [--damping local] [--tol 1e-4 1e-6 1e-8]
 
-`--packing` is ``cup:N`` (our engine's cup of N grains, seed 0, poured once and cached: about
-25 min for 10 000 grains), a packing file read by `Packing.load` (``*.h5``, e.g. the committed
+`--packing` is ``cup:N`` (our engine's static cup of N grains, seed 0, prepared once and cached:
+893 s of CPU for 10 000 grains with numba-4), a packing file read by `Packing.load` (``*.h5``, e.g. the committed
 ``tests/data/cup500.h5``) or a LAMMPS data file (e.g. ``shared/bench/lammps/settled_n20k.data``;
 contacts from the geometry). Builds the linearised equations (Eqs. `EoM2`, `EoM3`), then (the
 models first, so that their figures come before the long reference)
@@ -59,7 +59,9 @@ def main(argv=None):
     ap.add_argument("--n-ref", type=int, default=40, help="direct solves (0: every frequency)")
     ap.add_argument("--damping", default="local")
     ap.add_argument("--tol", type=float, nargs="+", default=[1e-6])
-    ap.add_argument("--moments", type=int, default=24, help="Arnoldi steps per shift")
+    ap.add_argument("--moments", type=int, default=40,
+                    help="Arnoldi steps per shift (the library's default is 24; 40 takes fewer "
+                         "shifts where the LU costs ≥ 50 solves: 6 instead of 8 on the 5 000-grain cup)")
     ap.add_argument("--extra", type=int, default=EXTRA,
                     help="further steps per shift, left out of the estimate's nested model")
     a = ap.parse_args(argv)
