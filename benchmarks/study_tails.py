@@ -15,7 +15,11 @@ of the fillings) and ωM₂/ΣB_w; drawn: ``--png`` (default ``benchmarks/tails_
 Members are cached (`simulators.dem.ensemble`): a rerun computes only what is missing.
 
     OPENBLAS_NUM_THREADS=1 python benchmarks/study_tails.py [--sizes 250 500 1000 2000]
-        [--seeds 5] [--workers 2] [--scheduler tcp://host:8786] [--out FILE.h5] [--png FILE]
+        [--seeds 5] [--seeds-for 2000=2 ...] [--workers 2] [--scheduler tcp://host:8786]
+        [--out FILE.h5] [--png FILE]
+
+(``--seeds-for N=K``: K fillings at size N instead of ``--seeds``; one ensemble, and one
+file ``FILE-K.h5``, per number of fillings.)
 """
 
 from __future__ import annotations
@@ -48,11 +52,8 @@ def stats(x):
 
 
 def table(sizes, res):
-    rows = []
-    for i, n in enumerate(sizes):
-        t = {k: stats(v[i, 0]) for k, v in res.tails.items()}
-        rows.append({"n": n, **t})
-    return rows
+    return [{"n": n, **{k: stats(v[i, 0]) for k, v in res.tails.items()}}
+            for i, n in enumerate(sizes)]
 
 
 def show(rows):
@@ -105,6 +106,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     ap.add_argument("--seeds", type=int, default=5, help="fillings per size")
+    ap.add_argument("--seeds-for", nargs="+", default=[], metavar="N=K",
+                    help="K fillings at size N instead of --seeds")
     ap.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes")
     ap.add_argument("--scheduler", help="address of a running Dask scheduler")
     ap.add_argument("--out", help="NeXus file of the ensemble")
@@ -112,16 +115,28 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if min(args.sizes) < 50 or args.seeds < 1:
         ap.error("--sizes must be ≥ 50 and --seeds ≥ 1")
+    try:
+        fills = {int(a): int(b) for a, b in (x.split("=") for x in args.seeds_for)}
+    except ValueError:
+        ap.error("--seeds-for takes N=K pairs, e.g. 2000=2")
     sizes = sorted(set(args.sizes))
-    t0 = time.perf_counter()
-    res = ensemble([{"kind": "cup", "n_particles": n} for n in sizes], ("pour",), args.seeds,
-                   scheduler=args.scheduler, n_workers=args.workers, out=args.out,
-                   progress=True, tails=True)
-    print(f"\n{len(sizes)} sizes × {args.seeds} fillings, {res.computed} computed in "
-          f"{time.perf_counter() - t0:.0f} s wall; failed: {len(res.errors)}"
-          + "".join(f"\n  N = {sizes[k[0]]} seed {res.seeds[k[2]]}: {v}"
-                    for k, v in res.errors.items()))
-    rows = table(sizes, res)
+    groups = {}
+    for n in sizes:
+        groups.setdefault(fills.get(n, args.seeds), []).append(n)
+    rows = []
+    for k, ns in sorted(groups.items(), reverse=True):
+        t0 = time.perf_counter()
+        out = None if args.out is None else (args.out if len(groups) == 1
+                                             else f"{Path(args.out).with_suffix('')}-{k}.h5")
+        res = ensemble([{"kind": "cup", "n_particles": n} for n in ns], ("pour",), k,
+                       scheduler=args.scheduler, n_workers=args.workers, out=out,
+                       progress=True, tails=True)
+        print(f"\n{len(ns)} sizes × {k} fillings, {res.computed} computed in "
+              f"{time.perf_counter() - t0:.0f} s wall; failed: {len(res.errors)}"
+              + "".join(f"\n  N = {ns[i[0]]} seed {res.seeds[i[2]]}: {v}"
+                        for i, v in res.errors.items()))
+        rows += table(ns, res)
+    rows.sort(key=lambda r: r["n"])
     show(rows)
     figure(args.png, rows)
     print(f"figure: {args.png}")
