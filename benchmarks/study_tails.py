@@ -68,6 +68,7 @@ def show(rows):
 
 def figure(path, rows):
     import matplotlib
+    import matplotlib.ticker
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -96,6 +97,9 @@ def figure(path, rows):
     bx.set_xlabel("grains in the cup N")
     bx.set_ylabel("width of the fitted band")
     bx.legend(fontsize=7)
+    for a in (ax, bx):
+        a.set_xticks(n, [f"{int(v)}" for v in n])
+        a.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
     fig.suptitle("Tails of M₂ (paper Fig. viscosity) in poured DEM cups, mean ± s.d. of the "
                  "fillings", fontsize=9)
     fig.tight_layout()
