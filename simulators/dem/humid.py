@@ -379,7 +379,7 @@ class HumidDEM:
             for w in shifts:
                 sh = complex(w) * (1 + 0.05j)      # a little above the axis (cf. ReducedModel)
                 X = ReducedModel._arnoldi(state, sh, self.design["steps"], False)
-                V = orth_extend(V, np.hstack([X.real, X.imag]))
+                V = orth_extend(V, np.hstack([X.real, X.imag]), block=False)
             if not quiet:
                 log.info("  state %d/%d: basis %d", j + 1, len(states), V.shape[1])
         return V

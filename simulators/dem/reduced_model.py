@@ -67,11 +67,17 @@ def _scale(out):
     return np.maximum(tot, 1e-3 * tot.max() + 1e-300)
 
 
-def orth_extend(V, X, drop=1e-10):
+def orth_extend(V, X, drop=1e-10, block=True):
     """Extend the orthonormal columns V by the columns of X: block Gram–Schmidt against V
     (BLAS-3), two passes, then within the new columns; a column whose relative remainder is
     below `drop` is left out. The kept columns, renormalised from remainders as small as
-    `drop`, get one more block pass against V and within themselves."""
+    `drop`, get one more block pass against V and within themselves.
+
+    ``block=False``: column by column (two passes against V and the kept columns each), the
+    order of operations the glove-box basis (`simulators.dem.humid`) was checked with; it
+    keeps a few near-dependent columns the block form leaves out, and its campaign's numbers."""
+    if not block:
+        return _extend_by_columns(V, X, drop)
     X = np.array(X, float, ndmin=2)
     nx = np.linalg.norm(X, axis=0)
     X = X[:, nx > 0] / nx[nx > 0]
@@ -87,6 +93,25 @@ def orth_extend(V, X, drop=1e-10):
         Q -= V @ (V.T @ Q)
     Q = _orth_within(Q, 0.5)
     return V if Q is None else np.hstack([V, Q])
+
+
+def _extend_by_columns(V, X, drop):
+    keep = []
+    for x in np.array(X, float, ndmin=2).T:
+        nx = np.linalg.norm(x)
+        if nx == 0:
+            continue
+        x = x / nx
+        for _ in range(2):
+            if V.shape[1]:
+                x -= V @ (V.T @ x)
+            if keep:
+                Q = np.array(keep).T
+                x -= Q @ (Q.T @ x)
+        nn = np.linalg.norm(x)
+        if nn > drop:
+            keep.append(x / nn)
+    return np.hstack([V, np.array(keep).T]) if keep else V
 
 
 def _orth_within(X, drop):
