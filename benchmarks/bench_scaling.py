@@ -49,13 +49,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from simulators.dem import cup_scene, prepare, read_lammps_data  # noqa: E402
+from simulators.dem.config import bench_dir  # noqa: E402
 from simulators.dem.detect import box_walls  # noqa: E402
 from simulators.dem.reduced_model import ReducedModel  # noqa: E402
 from simulators.dem.response import linear_response  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
+BENCH = bench_dir()
 SOURCE = "settled_n20k.data"
 F_FACTOR = 2000.0           # Hz, the frequency of the timed factorisation
 BYTES_PER_ENTRY = 16        # complex128 factor entries

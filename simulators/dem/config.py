@@ -52,3 +52,10 @@ def cache_dir():
     root = os.environ.get("SHAKER_DAQ_CACHE")
     base = Path(root) if root else Path.home() / ".cache" / "shaker-daq"
     return base / "packings"
+
+
+def bench_dir():
+    """The LAMMPS reference packings (`shared/bench/lammps` beside the project, README there):
+    $SHAKER_DAQ_BENCH, else ``../shared/bench/lammps`` relative to the project root."""
+    root = os.environ.get("SHAKER_DAQ_BENCH")
+    return Path(root) if root else Path(__file__).resolve().parents[3] / "shared" / "bench" / "lammps"

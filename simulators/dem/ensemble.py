@@ -355,12 +355,12 @@ def write_ensemble(path, r):
                                ("side_share", "", "static side-wall share of the weight"),
                                ("height", "m", "fill depth L = 2 × mean grain height")):
             nxdata(k, k, r.__dict__[k], units, long)
-        for k, long in (("p_local", "exponent of M₂ ∝ f^p, local contact damping"),
-                        ("p_global", "exponent of M₂ ∝ f^p, global damping"),
-                        ("amp_global", "ωM₂/ΣB_w over the global band (Eq. hflim2: 1)"),
-                        ("band_local_ratio", "width f_hi/f_lo of the local band")):
-            if r.tails is not None:
-                nxdata(k, k, r.tails[k], "", long)
+        tails = (("p_local", "exponent of M₂ ∝ f^p, local contact damping"),
+                 ("p_global", "exponent of M₂ ∝ f^p, global damping"),
+                 ("amp_global", "ωM₂/ΣB_w over the global band (Eq. hflim2: 1)"),
+                 ("band_local_ratio", "width f_hi/f_lo of the local band"))
+        for k, long in tails if r.tails is not None else ():
+            nxdata(k, k, r.tails[k], "", long)
     os.replace(tmp, path)
 
 

@@ -3,7 +3,6 @@ contact law written for LAMMPS), a committed LAMMPS run read back with its conta
 and LAMMPS itself on the law and end to end when ``lmp`` is installed."""
 
 import math
-import os
 import re
 import shutil
 import subprocess
@@ -14,6 +13,7 @@ import pytest
 
 from simulators.dem import box_scene, cup_scene, prepare, read_lammps_data
 from simulators.dem import contact_law as law
+from simulators.dem.config import bench_dir
 from simulators.dem.lammps import (
     LammpsEngine,
     contact_summary,
@@ -28,7 +28,7 @@ from simulators.dem.response import linear_response
 from simulators.dem.static import make_static
 
 ROOT = Path(__file__).resolve().parents[2]
-BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
+BENCH = bench_dir()
 needs_bench = pytest.mark.skipif(
     not (BENCH / "settled_n5k.data").is_file(),
     reason=f"LAMMPS bench packings not found in {BENCH} (set SHAKER_DAQ_BENCH)")

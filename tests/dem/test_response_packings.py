@@ -9,7 +9,6 @@ solves. The tails of Fig. `viscosity` are in test_tails.py, the time-domain chec
 test_time_domain.py; the LAMMPS 5 000-grain packing stays slow.
 """
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -17,10 +16,11 @@ import pytest
 from committed import committed_packing
 
 from simulators.dem import cup_scene, prepare
+from simulators.dem.config import bench_dir
 from simulators.dem.response import linear_response
 
 ROOT = Path(__file__).resolve().parents[2]
-BENCH = Path(os.environ.get("SHAKER_DAQ_BENCH", ROOT.parent / "shared" / "bench" / "lammps"))
+BENCH = bench_dir()
 
 
 @pytest.fixture(scope="module")
