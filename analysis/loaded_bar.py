@@ -62,6 +62,8 @@ POLE_SHARE = 0.1
 DRIVE_FRACTION = 0.9
 #: Seed grid of the exact reference: points per band (real part) and Q values.
 EXACT_SEEDS_PER_BAND = 24
+#: ... doubled until a doubling adds no mode, up to this many.
+EXACT_MAX_SEEDS_PER_BAND = 400
 EXACT_SEED_Q = (3.0, 10.0, 40.0)
 _DEDUP = 1e-6
 
@@ -107,16 +109,11 @@ def _residue(fn, z, radius):
     return np.mean(fn(z + radius * t) * radius * t)
 
 
-def bar_modes(cavity_bar, mass, seeds_hz, band_hz, *, drive_position=None,
-              min_weight=MIN_WEIGHT):
-    """Modes of `cavity_bar` loaded by `mass` (callable of complex ω) from the given seeds.
-
-    Keeps modes with f_R in `band_hz` and Q ≥ :data:`MIN_Q`, weighs each by its drive-
-    response peak |Res u|/α and returns those with weight ≥ `min_weight`, sorted by f_R,
-    the largest marked bar-like, the others grain-like.
-    """
+def _roots(cavity_bar, mass, seeds_hz, band_hz, found=()):
+    """Distinct modes (rad/s) Muller finds from `seeds_hz` with f_R in `band_hz`, Im ω < 0 and
+    Q ≥ :data:`MIN_Q`, added to `found`."""
     lo, hi = band_hz
-    found = []
+    found = list(found)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for s in seeds_hz:
@@ -131,7 +128,13 @@ def bar_modes(cavity_bar, mass, seeds_hz, band_hz, *, drive_position=None,
                 continue
             if all(abs(z - u) > _DEDUP * abs(u) for u in found):
                 found.append(z)
-    if not found:
+    return found
+
+
+def weigh(cavity_bar, mass, roots, *, drive_position=None, min_weight=MIN_WEIGHT):
+    """`roots` (rad/s) as Modes weighed by their drive-response peak |Res u|/α relative to the
+    largest, those with weight ≥ `min_weight`, sorted by f_R; the largest is bar-like."""
+    if not roots:
         return []
     d = DRIVE_FRACTION * cavity_bar.bar.length / 2 if drive_position is None else drive_position
 
@@ -139,14 +142,26 @@ def bar_modes(cavity_bar, mass, seeds_hz, band_hz, *, drive_position=None,
         return cavity_bar.drive_response(w, mass, d)
 
     peaks = []
-    for z in found:
-        radius = 1e-3 * min(abs(z.imag), min([abs(z - v) for v in found if v != z] or [1e9]))
+    for z in roots:
+        radius = 1e-3 * min(abs(z.imag), min([abs(z - v) for v in roots if v != z] or [1e9]))
         peaks.append(abs(_residue(u, z, radius)) / abs(z.imag))
     peaks = np.array(peaks) / max(peaks)
     top = int(np.argmax(peaks))
     modes = [Mode(z, float(p), "bar-like" if j == top else "grain-like")
-             for j, (z, p) in enumerate(zip(found, peaks, strict=True)) if p >= min_weight]
+             for j, (z, p) in enumerate(zip(roots, peaks, strict=True)) if p >= min_weight]
     return sorted(modes, key=lambda m: m.f_hz)
+
+
+def bar_modes(cavity_bar, mass, seeds_hz, band_hz, *, drive_position=None,
+              min_weight=MIN_WEIGHT):
+    """Modes of `cavity_bar` loaded by `mass` (callable of complex ω) from the given seeds.
+
+    Keeps modes with f_R in `band_hz` and Q ≥ :data:`MIN_Q`, weighs each by its drive-
+    response peak |Res u|/α and returns those with weight ≥ `min_weight`, sorted by f_R,
+    the largest marked bar-like, the others grain-like (:func:`weigh`).
+    """
+    return weigh(cavity_bar, mass, _roots(cavity_bar, mass, seeds_hz, band_hz),
+                 drive_position=drive_position, min_weight=min_weight)
 
 
 def exact_seeds(band_hz, n=EXACT_SEEDS_PER_BAND, qs=EXACT_SEED_Q):
@@ -155,18 +170,45 @@ def exact_seeds(band_hz, n=EXACT_SEEDS_PER_BAND, qs=EXACT_SEED_Q):
     return [fi * (1 - 0.5j / q) for q in qs for fi in f]
 
 
+def _same(a, b):
+    return len(a) == len(b) and all(abs(x.omega - y.omega) <= 1e-6 * abs(y.omega)
+                                    for x, y in zip(a, b, strict=True))
+
+
 def exact_modes(cavity_bar, mass, band_hz, *, seeds_hz=None, drive_position=None,
-                min_weight=MATCH_WEIGHT, n_seeds=EXACT_SEEDS_PER_BAND):
+                min_weight=MATCH_WEIGHT, n_seeds=EXACT_SEEDS_PER_BAND, search=None,
+                max_seeds=EXACT_MAX_SEEDS_PER_BAND):
     """The reference: modes of the loaded bar with the exact M̃ (a callable of complex ω).
 
     Seeds: a grid of the band (:func:`exact_seeds`, `n_seeds` per Q of
     :data:`EXACT_SEED_Q`) plus any given (seeds only start Muller; every iterate uses the
-    exact M̃). Returns every mode with weight ≥ `min_weight` (default :data:`MATCH_WEIGHT`,
-    so that the reference also holds the weak modes a prediction may legitimately find).
+    exact M̃). The grid is doubled until a doubling adds no mode of weight ≥ `min_weight`
+    (Muller's basins are small among a packing's poles: a grid too coarse misses modes
+    without a sign), up to `max_seeds` per band. With `search` (a cheap callable close to
+    `mass`, e.g. a reduced model) every seed runs on it and its modes are polished on `mass`.
+    Returns every mode with weight ≥ `min_weight` (default :data:`MATCH_WEIGHT`, so that
+    the reference also holds the weak modes a prediction may legitimately find).
     """
-    seeds = exact_seeds(band_hz, n=n_seeds) + list(seeds_hz or [])
-    return bar_modes(cavity_bar, mass, seeds, band_hz, drive_position=drive_position,
-                     min_weight=min_weight)
+    fn = mass if search is None else search
+    roots = _roots(cavity_bar, fn, list(seeds_hz or []), band_hz)
+    n, grid = max(int(n_seeds), 0), []
+    modes = weigh(cavity_bar, fn, roots, drive_position=drive_position, min_weight=min_weight)
+    while n:
+        new = [s for s in exact_seeds(band_hz, n=n) if s not in grid]
+        grid += new
+        roots = _roots(cavity_bar, fn, new, band_hz, roots)
+        now = weigh(cavity_bar, fn, roots, drive_position=drive_position,
+                    min_weight=min_weight)
+        done = _same(now, modes)
+        modes = now
+        if (done and len(grid) > len(new)) or 2 * n > max_seeds:
+            break
+        n = 2 * n - 1                     # the doubled grid holds the previous one
+    if search is not None:
+        roots = _roots(cavity_bar, mass, [m.omega / (2 * np.pi) for m in modes], band_hz)
+        modes = weigh(cavity_bar, mass, roots, drive_position=drive_position,
+                      min_weight=min_weight)
+    return modes
 
 
 @dataclass

@@ -68,6 +68,9 @@ COMMITTED = ("cup500",)
 LARGE = tuple((f"dem-cup5000-s{s}", s) for s in (0, 1, 2))
 ROM_TOL = 1e-9
 ROM_CHECK_HZ = (1500.0, 2500.0, 3000.0, 3500.0, 4500.0)
+#: Bumped when the reference's mode search changes (cached references are then made anew):
+#: 2 = seed grid doubled until a doubling adds no mode (`loaded_bar.exact_modes`).
+REFERENCE_VERSION = 2
 DATA = Path(__file__).resolve().parents[1] / "tests" / "data"
 
 
@@ -172,10 +175,12 @@ def reference(medium, cb):
     direct solves made for the modes).
 
     Muller is seeded with the poles of a fine AAA fit of the 400 samples, f₀ and a grid of the
-    band; with ``medium.search`` (the 5 000-grain cups' reduced model) it runs on that first and
-    its roots seed the final Muller on the exact M̃ (`exact_modes` with no grid of its own).
+    band doubled until a doubling adds no mode (`loaded_bar.exact_modes`); with
+    ``medium.search`` (the DEM cups' reduced model) the grid runs on that and its roots are
+    polished on the exact M̃.
     """
-    tag = hashlib.sha256(json.dumps([medium.key, F0_HZ, Q0, POINTS, SWEEP_HZ]).encode())
+    tag = hashlib.sha256(json.dumps([medium.key, F0_HZ, Q0, POINTS, SWEEP_HZ,
+                                     REFERENCE_VERSION]).encode())
     path = _cache() / f"{medium.name}-{tag.hexdigest()[:12]}.npz"
     if path.is_file():
         z = np.load(path)
@@ -201,14 +206,13 @@ def reference(medium, cb):
                                      if 0.9 * lo < p.real / (2 * np.pi) < 1.1 * hi
                                      and p.imag < 0]
     solves0 = getattr(medium.mass, "solves", 0)
+    exact = loaded_bar.exact_modes(cb, medium.mass, band, n_seeds=8, seeds_hz=seeds,
+                                   search=medium.search)
     if medium.search is not None:
-        rough = loaded_bar.exact_modes(cb, medium.search, band, n_seeds=8, seeds_hz=seeds)
-        exact = loaded_bar.exact_modes(cb, medium.mass, band, n_seeds=0,
-                                       seeds_hz=[r.omega / (2 * np.pi) for r in rough])
+        rough = loaded_bar.bar_modes(cb, medium.search, [e.omega / (2 * np.pi) for e in exact],
+                                     band, min_weight=0.0)
         medium.checks["mode_check_err"] = np.array(
             [min(abs(r.omega - e.omega) / abs(e.omega) for r in rough) for e in exact])
-    else:
-        exact = loaded_bar.exact_modes(cb, medium.mass, band, n_seeds=8, seeds_hz=seeds)
     seconds = time.perf_counter() - t
     solves = getattr(medium.mass, "solves", 0) - solves0
     np.savez(path, omega=[e.omega for e in exact], weight=[e.weight for e in exact],

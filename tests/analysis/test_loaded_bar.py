@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from analytic_media import two_oscillators
+from analytic_media import line_of_poles, two_oscillators
 
 from analysis import beams, loaded_bar, paper, pole_residue
 from analysis.loaded_bar import Mode
@@ -222,6 +222,26 @@ def test_exact_modes_equal_the_continuation_of_a_rational_medium(bar):
         assert abs(p.weight - e.weight) < 1e-5
     assert sum(e.kind == "bar-like" for e in exact) == 1
     assert max(e.weight for e in exact) == 1.0
+
+
+def test_exact_modes_refines_its_seed_grid_until_no_mode_is_added(bar):
+    # among a line of poles Muller's basins are small: a fixed grid of 8 seeds per Q misses a
+    # required mode (weight >= 0.1) that an exhaustive grid (100 per Q) finds; the default
+    # search, doubling the grid from 8 until a doubling adds nothing, finds all of them
+    # (measured: 3, 4 and 4 required modes)
+    band = loaded_bar.default_band(3014.0)
+
+    def required(**kw):
+        return [m for m in loaded_bar.exact_modes(bar, line_of_poles, band, **kw)
+                if m.weight >= loaded_bar.MIN_WEIGHT]
+
+    dense = required(n_seeds=100, max_seeds=100)
+    fixed = required(n_seeds=8, max_seeds=8)
+    refined = required(n_seeds=8)
+    assert len(fixed) < len(dense)
+    assert len(refined) == len(dense)
+    for a, b in zip(refined, dense, strict=True):
+        assert abs(a.omega - b.omega) < 1e-8 * abs(b.omega)
 
 
 def test_ensemble_uncertainty_covers_the_error_on_an_analytic_medium(bar):
