@@ -238,7 +238,7 @@ def default_band(f0_hz):
     return (0.5 * f0_hz, 1.5 * f0_hz)
 
 
-def _seeds(model, band_hz, f0_hz):
+def continuation_seeds(model, band_hz, f0_hz):
     """Muller seeds: the empty fundamental, the model's poles in the band, a coarse grid."""
     seeds = [f0_hz * (1 - 0.5j / 10)]
     for p in np.atleast_1d(model.poles()):
@@ -457,7 +457,7 @@ def predict_modes(cavity_bar, freq_hz, effective_mass, *, band_hz=None, f0_hz=No
         model = rational.continuation(w, m, method=method, rtol=rtol)
         window = (f[0], f[-1])
         widened = False
-    modes = bar_modes(cavity_bar, model, _seeds(model, band, f0), band,
+    modes = bar_modes(cavity_bar, model, continuation_seeds(model, band, f0), band,
                       drive_position=drive_position, min_weight=min_weight)
     unresolved = []
     if method in ("pole-residue", "ensemble"):

@@ -23,6 +23,7 @@ The default's table at the rig's noise, and what it shows: README, "Loaded-bar p
 
     OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py [--seeds 3] [--methods ...]
     OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_prediction.py --depth   # continuability
+    SHAKER_DAQ_PACKINGS=dir python benchmarks/bench_prediction.py --exact-band   # dense exact data
 """
 
 import argparse
@@ -307,6 +308,40 @@ def continuability(names=COMMITTED, depths_hz=(0, 50, 100, 150, 250), band_hz=(2
                       f"max {np.max(err):.1e}", flush=True)
 
 
+def exact_band(names=None, grids=(400, 1000, 2000), band_hz=(1500.0, 4500.0)):
+    """Whether denser, exact samples carry the 5 000-grain cups' close modes
+    (``--exact-band``): M̃ from the reduced model at bound 1e-10 on 400–2 000 points over
+    `band_hz` only (spacing down to 1.5 Hz, no noise), AAA at rtol 1e-12, the default's Muller
+    seeds; the modes found against the stored reference (required: weight ≥ 0.1)."""
+    cb = cavity_bar()
+    band = loaded_bar.default_band(F0_HZ)
+    for name, seed in LARGE:
+        if names and name.replace("-", "_") not in names:
+            continue
+        ref = DATA / f"{name.replace('-', '_')}_prediction.npz"
+        if not ref.is_file():
+            continue
+        z = np.load(ref)
+        exact = [loaded_bar.Mode(complex(o), float(w), str(k))
+                 for o, w, k in zip(z["omega"], z["weight"], z["kind"], strict=True)]
+        need = [e for e in exact if e.weight >= loaded_bar.MIN_WEIGHT]
+        response = linear_response(_large_cup(seed))
+        f = {n: np.linspace(*band_hz, n) for n in grids}
+        rom = response.rom(2 * np.pi * np.unique(np.concatenate(list(f.values()))), tol=1e-10)
+        print(f"\n{name}: required exact modes " + "; ".join(
+            f"{e.f_hz:.1f} Hz Q {e.q:.1f} w {e.weight:.2f}" for e in need)
+            + f" (reduced model: bound {rom.estimate:.1e})")
+        for n, fn in f.items():
+            g = rational.continuation(2 * np.pi * fn, rom.evaluate(2 * np.pi * fn)["total"],
+                                      method="aaa", rtol=1e-12, max_terms=min(n // 2, 200))
+            found = loaded_bar.bar_modes(cb, g, loaded_bar.continuation_seeds(g, band, F0_HZ), band)
+            c = loaded_bar.compare(found, exact)
+            missed = [e for e, p in c["pairs"] if p is None and e.weight >= loaded_bar.MIN_WEIGHT]
+            print(f"  {n:5d} points ({fn[1] - fn[0]:.1f} Hz apart): {len(found)} modes, "
+                  f"missed {len(missed)} (" + ", ".join(f"{e.f_hz:.1f}" for e in missed)
+                  + f"), spurious {len(c['spurious'])}, ok {c['ok']}", flush=True)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="noise realisations per case")
@@ -319,7 +354,12 @@ def main(argv=None):
                     "rig noise) to this file")
     ap.add_argument("--depth", action="store_true", help="only the continuability table "
                     "(continuation of exact samples against depth below the axis)")
+    ap.add_argument("--exact-band", action="store_true", help="only whether dense exact samples "
+                    "in the band carry the 5 000-grain cups' close modes")
     args = ap.parse_args(argv)
+    if args.exact_band:
+        exact_band(args.media)
+        return
     if args.depth:
         continuability()
         return

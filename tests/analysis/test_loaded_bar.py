@@ -143,11 +143,12 @@ def test_large_cup_no_mode_returned_wrong(name, n, bar):
         assert p is not None
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15 not met on dem_cup5000_s0: its grain-like mode "
-                   "2783.5 Hz Q 19.2 (weight 0.21) lies 16 Hz from the bar-like one (2773.9 Hz Q "
-                   "23.2) in the complex plane, both ~60–70 Hz deep among the packing's poles; "
-                   "the continuation of 400 samples at the rig's noise holds one mode for the "
-                   "pair (returned as the bar-like), the grain-like is missed without a word")
+@pytest.mark.xfail(strict=True, reason="issue 15 not met on dem_cup5000_s0: two grain-like modes "
+                   "(2749.0 Hz Q 21.0, weight 0.16; 2783.5 Hz Q 19.2, weight 0.21) lie 25 and 16 Hz "
+                   "from the bar-like one (2773.9 Hz Q 23.2) in the complex plane, 60–73 Hz deep "
+                   "among the packing's poles, closer than the 36 Hz the rig's noise resolves at "
+                   "that depth (README); the continuation holds one mode for the three. A third, "
+                   "1871.2 Hz Q 34.5 (weight 0.17), is in no nominal continuation either")
 def test_large_cup_s0_400_points_meets_the_issue_criterion(bar):
     z, exact = _stored("dem_cup5000_s0")
     assert loaded_bar.compare(_predict_stored(z, 400, bar).modes, exact)["ok"]

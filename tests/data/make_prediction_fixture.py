@@ -20,8 +20,9 @@ Q₀ = 1004; ``static_mass`` (kg), ``f0_hz``, ``q0``, ``sweep_hz``. Media:
   (`LinearResponse.rom`, error bound 1e-9 relative, far below the rig's noise 3e-5) and only
   the modes from direct solves: Muller on the reduced model from every seed (a grid of the
   band doubled until a doubling adds no mode, `analysis.loaded_bar.exact_modes`), then on
-  the exact M̃ (direct solves) from its roots. (Before the doubling, with a fixed grid of 24
-  seeds per Q, the s0 reference missed a required mode: 1 871.2 Hz, Q 34.5, weight 0.17.) Stored beside the samples: ``rom_estimate`` (the
+  the exact M̃ (direct solves) from its roots. The stored s0 (and cup500) references are
+  made so; s1 and s2 are those of the fixed grid of 8 seeds per Q (before the doubling),
+  because on s1 the doubling lost two modes the fixed grid found (README). Stored beside the samples: ``rom_estimate`` (the
   bound), ``rom_size``, ``rom_check_hz`` / ``rom_check_err`` (the reduced model's relative
   error against direct solves at the build's three largest estimates and at five samples in
   1.5–4.5 kHz) and ``mode_check_err`` (|Δω|/|ω| between each exact mode and the reduced
