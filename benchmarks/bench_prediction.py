@@ -309,10 +309,11 @@ def continuability(names=COMMITTED, depths_hz=(0, 50, 100, 150, 250), band_hz=(2
 
 
 def exact_band(names=None, grids=(400, 1000, 2000), band_hz=(1500.0, 4500.0)):
-    """Whether denser, exact samples carry the 5 000-grain cups' close modes
-    (``--exact-band``): M̃ from the reduced model at bound 1e-10 on 400–2 000 points over
-    `band_hz` only (spacing down to 1.5 Hz, no noise), AAA at rtol 1e-12, the default's Muller
-    seeds; the modes found against the stored reference (required: weight ≥ 0.1)."""
+    """Whether denser samples carry the 5 000-grain cups' close modes (``--exact-band``): M̃
+    from the reduced model at bound 1e-10 on 400–2 000 points over `band_hz` only (spacing
+    down to 1.5 Hz), exact (AAA at rtol 1e-12) and at the rig's noise (rtol 3 and 1 × the
+    noise), the default's Muller seeds; the modes found against the stored reference
+    (required: weight ≥ 0.1)."""
     cb = cavity_bar()
     band = loaded_bar.default_band(F0_HZ)
     for name, seed in LARGE:
@@ -331,15 +332,24 @@ def exact_band(names=None, grids=(400, 1000, 2000), band_hz=(1500.0, 4500.0)):
         print(f"\n{name}: required exact modes " + "; ".join(
             f"{e.f_hz:.1f} Hz Q {e.q:.1f} w {e.weight:.2f}" for e in need)
             + f" (reduced model: bound {rom.estimate:.1e})")
+        rng = np.random.default_rng(0)
         for n, fn in f.items():
-            g = rational.continuation(2 * np.pi * fn, rom.evaluate(2 * np.pi * fn)["total"],
-                                      method="aaa", rtol=1e-12, max_terms=min(n // 2, 200))
-            found = loaded_bar.bar_modes(cb, g, loaded_bar.continuation_seeds(g, band, F0_HZ), band)
-            c = loaded_bar.compare(found, exact)
-            missed = [e for e, p in c["pairs"] if p is None and e.weight >= loaded_bar.MIN_WEIGHT]
-            print(f"  {n:5d} points ({fn[1] - fn[0]:.1f} Hz apart): {len(found)} modes, "
-                  f"missed {len(missed)} (" + ", ".join(f"{e.f_hz:.1f}" for e in missed)
-                  + f"), spurious {len(c['spurious'])}, ok {c['ok']}", flush=True)
+            m = rom.evaluate(2 * np.pi * fn)["total"]
+            for level, rtols in ((0.0, (1e-12,)), (RIG_NOISE, (3 * RIG_NOISE, RIG_NOISE))):
+                y = m + level * np.abs(m) * (rng.standard_normal(n)
+                                             + 1j * rng.standard_normal(n)) / np.sqrt(2)
+                for rtol in rtols:
+                    g = rational.continuation(2 * np.pi * fn, y, method="aaa", rtol=rtol,
+                                              max_terms=min(n // 2, 200))
+                    found = loaded_bar.bar_modes(
+                        cb, g, loaded_bar.continuation_seeds(g, band, F0_HZ), band)
+                    c = loaded_bar.compare(found, exact)
+                    missed = [e for e, p in c["pairs"]
+                              if p is None and e.weight >= loaded_bar.MIN_WEIGHT]
+                    print(f"  {n:5d} points ({fn[1] - fn[0]:.1f} Hz apart), noise {level:g}, "
+                          f"rtol {rtol:g}: {len(found)} modes, missed {len(missed)} ("
+                          + ", ".join(f"{e.f_hz:.1f}" for e in missed)
+                          + f"), spurious {len(c['spurious'])}", flush=True)
 
 
 def main(argv=None):
