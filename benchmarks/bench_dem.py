@@ -7,8 +7,9 @@ Hertz–Mindlin with history and rotations; 1 000 warm-up steps then the timed s
 for N = 5 000 and half that for N = 20 000, as in ``shared/bench/README.md``).
 Printed: particle-steps per second of each, their ratio, and the physics after the run
 (mean coordination and core packing fraction, as ``in.bench`` reports them) as the check
-that both integrate the same packing; with ``--ranks 2`` also LAMMPS on two MPI ranks
-(``mpirun -np 2 lmp``) beside ours on two numba threads.
+that both integrate the same packing; with ``--ranks 1 2`` (the default) also LAMMPS on two
+MPI ranks (``mpirun -np 2 lmp``) beside ours on two numba threads, and each engine's parallel
+speed-up. Wall and CPU seconds of each (LAMMPS' CPU from its "% CPU use" line).
 
 With ``--prep``, the time (wall and CPU) to prepare the default cup scene from scratch by
 ``pour`` with this tree, and with ``--prep-old COMMIT`` beside it the same call of the tree at
@@ -37,7 +38,7 @@ import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "2")  # the pool; each run sets its own count
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
@@ -64,7 +65,9 @@ def core_stats(x, r, L, n_contacts_per_grain):
     return float(np.mean(n_contacts_per_grain)), float(phi)
 
 
-def run_ours(name, nsteps):
+def run_ours(name, nsteps, threads=1):
+    import numba
+
     from simulators.dem import contact_law as law
     from simulators.dem.detect import box_walls
     from simulators.dem.engine import Simulation
@@ -77,16 +80,20 @@ def run_ours(name, nsteps):
                      box_walls(L, L), damping={"restitution": E_REST}, velocities=a["v"],
                      angular_velocities=a["omega"], dt_fraction=0.15, skin=0.1 * 2 * R)
     assert abs(sim.dt - 0.15 * law.rayleigh_time(R, RHO, E, NU)) < 1e-18
+    numba.set_num_threads(threads)
     sim.run(1000)  # warm-up (and compilation, if not cached)
     l0 = load()
+    c0 = time.process_time()
     t = sim.timed_run(nsteps)
+    cpu = time.process_time() - c0
+    numba.set_num_threads(1)
     n = len(sim.r)
     pk = sim.to_packing()
     cn = np.zeros(n)
     np.add.at(cn, pk.contacts.pairs.ravel(), 1)
     z, phi = core_stats(pk.positions, pk.radii, L, cn)
     return {"n": n, "steps": nsteps, "time": t, "rate": n * nsteps / t, "z": z, "phi": phi,
-            "rebuilds": sim.rebuilds, "load": f"{l0}->{load()}"}
+            "rebuilds": sim.rebuilds, "load": f"{l0}->{load()}", "cpu": cpu}
 
 
 def run_lammps(name, nsteps, ranks=1):
@@ -106,11 +113,14 @@ def run_lammps(name, nsteps, ranks=1):
     loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps with (\d+) atoms", text)
     t, _, s, n = loops[1]
     t, s, n = float(t), int(s), int(n)
+    # "93.5% CPU use with 2 MPI tasks x 1 OpenMP threads" after the timed loop: CPU seconds
+    pct = re.findall(r"([0-9.]+)% CPU use with (\d+) MPI tasks", text)
+    cpu = t * float(pct[1][0]) / 100 * int(pct[1][1]) if len(pct) > 1 else float("nan")
     # last thermo line of the diagnostics run: step c_cnav v_ncore v_phic
     m = re.findall(r"^\s*\d+\s+([0-9.eE+-]+)\s+(\d+)\s+([0-9.eE+-]+)\s*$", text, re.M)
     z, phi = (float(m[-1][0]), float(m[-1][2])) if m else (float("nan"), float("nan"))
     return {"n": n, "steps": s, "time": t, "rate": n * s / t, "z": z, "phi": phi,
-            "load": f"{l0}->{load()}"}
+            "load": f"{l0}->{load()}", "cpu": cpu}
 
 
 PREP_SCRIPT = """
@@ -191,8 +201,8 @@ def main(argv=None):
     ap.add_argument("--prep-save", default=None, metavar="PATH",
                     help="keep this tree's prepared cup as an HDF5 packing")
     ap.add_argument("--no-lammps", action="store_true")
-    ap.add_argument("--ranks", nargs="+", type=int, default=[1],
-                    help="LAMMPS MPI ranks to time (ours runs on one core)")
+    ap.add_argument("--ranks", nargs="+", type=int, default=[1, 2],
+                    help="cores to time: ours on k numba threads beside LAMMPS on k MPI ranks")
     ap.add_argument("--repeat", type=int, default=1,
                     help="alternate the two engines this many times; report each one's best")
     ap.add_argument("--convergence", nargs="*", type=int, default=None,
@@ -206,28 +216,36 @@ def main(argv=None):
         print(f"# engine comparison skipped: no LAMMPS fixtures in {BENCH} (set SHAKER_DAQ_BENCH)")
         args.sizes = []
     else:
-        print(f"{'engine':10s} {'N':>6s} {'steps':>6s} {'time/s':>8s} {'p-steps/s':>10s} "
+        print(f"{'engine':10s} {'N':>6s} {'steps':>6s} {'wall/s':>8s} {'CPU/s':>8s} {'p-steps/s':>10s} "
               f"{'Z':>6s} {'phi_core':>8s} {'load':>10s}")
     for name in args.sizes:
         ns = nsteps if name == "5k" else max(1, nsteps // 2)  # as shared/bench/README.md
-        ours, lam = None, {k: None for k in args.ranks}
+        ours, lam = {k: None for k in args.ranks}, {k: None for k in args.ranks}
         for _ in range(max(1, args.repeat)):  # alternate: both see the same machine load
-            o = run_ours(name, ns)
-            ours = o if ours is None or o["rate"] > ours["rate"] else ours
-            for k in ([] if args.no_lammps else args.ranks):
-                q = run_lammps(name, ns, k)
+            for k in args.ranks:  # ours on k numba threads beside LAMMPS on k MPI ranks
+                o = run_ours(name, ns, threads=k)
+                ours[k] = o if ours[k] is None or o["rate"] > ours[k]["rate"] else ours[k]
+                q = None if args.no_lammps else run_lammps(name, ns, k)
                 lam[k] = q if lam[k] is None or (q and q["rate"] > lam[k]["rate"]) else lam[k]
         rows[name] = (ours, lam)
-        for label, r in (("numba", ours), *((f"lammps x{k}", lam[k]) for k in args.ranks)):
-            if r is None:
-                why = "skipped" if args.no_lammps else "lmp/mpirun not found"
-                print(f"{label:10s} {'(' + why + ')':>30s}")
-                continue
-            print(f"{label:10s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['rate']:10.3e} "
-                  f"{r['z']:6.3f} {r['phi']:8.4f} {r['load']:>10s}")
-            if label != "numba":
-                print(f"{'ratio':10s} {'':6s} {'':6s} {'':8s} {ours['rate'] / r['rate']:10.2f}x "
-                      f"{ours['z'] - r['z']:+6.3f} {ours['phi'] - r['phi']:+8.4f}  (numba / {label})")
+        for k in args.ranks:
+            for label, r in ((f"numba x{k}", ours[k]), (f"lammps x{k}", lam[k])):
+                if r is None:
+                    why = "skipped" if args.no_lammps else "lmp/mpirun not found"
+                    print(f"{label:10s} {'(' + why + ')':>30s}")
+                    continue
+                print(f"{label:10s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['cpu']:8.2f} "
+                      f"{r['rate']:10.3e} {r['z']:6.3f} {r['phi']:8.4f} {r['load']:>10s}")
+            if lam[k] is not None:
+                o, q = ours[k], lam[k]
+                print(f"{'ratio':10s} {'':6s} {'':6s} {'':8s} {'':8s} {o['rate'] / q['rate']:9.2f}x "
+                      f"{o['z'] - q['z']:+6.3f} {o['phi'] - q['phi']:+8.4f}  (numba x{k} / lammps x{k}; "
+                      f"per CPU second {(o['n'] * o['steps'] / o['cpu']) / (q['n'] * q['steps'] / q['cpu']):.2f}x)")
+        if len(args.ranks) > 1 and args.ranks[0] == 1:
+            for k in args.ranks[1:]:
+                print(f"# parallel speed-up x{k}: numba {ours[k]['rate'] / ours[1]['rate']:.2f}x"
+                      + (f", lammps {lam[k]['rate'] / lam[1]['rate']:.2f}x"
+                         if lam[k] is not None and lam[1] is not None else ""))
     if args.prep:
         print(f"# default cup scene, {args.prep_n} grains, pour, from scratch (load {load()}); "
               f"static numbers of each packing (static_report; '-' = no velocities stored)")

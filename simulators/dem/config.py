@@ -17,6 +17,11 @@ ROLL_OMEGA_C = 0.05
 TUNGSTEN = {"young": 411e9, "poisson": 0.28, "density": paper.TUNGSTEN_DENSITY, "friction": 0.5}
 ALUMINIUM = {"young": 70e9, "poisson": 0.33, "friction": 0.5}
 
+# numba threads of the engine's step loop (`simulators.dem.engine.Simulation`, ``threads``);
+# results do not depend on it (`kernels.run_steps`). One by default: on a machine shared by
+# several jobs a second thread waits at every step's two barriers for a core
+THREADS = int(os.environ.get("SHAKER_DAQ_DEM_THREADS", "1"))
+
 # timestep as a fraction of the Rayleigh time, and the neighbour skin in diameters
 DT_FRACTION = 0.15
 SKIN_DIAMETERS = 0.1

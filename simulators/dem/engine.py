@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time as _time
 
+import numba
 import numpy as np
 
 from simulators.dem import config as C
@@ -67,13 +68,15 @@ class Simulation:
     skin : neighbour skin (m); default 0.1 × the mean diameter.
     stiffness_scale : factor on both Young's moduli (softened preparation; see
         `set_stiffness`).
+    threads : numba threads of the step loop (default `config.THREADS`, at most numba's
+        pool, ``NUMBA_NUM_THREADS``); the results are the same bit for bit for any number.
     """
 
     def __init__(self, positions, radii, material, wall_material, walls, *, bodies=(),
                  gravity=(0.0, 0.0, -9.81), damping=None, wall_damping=None,
                  global_damping=0.0, tangential_damping=C.TANGENTIAL_DAMPING, dt=None,
                  dt_fraction=C.DT_FRACTION, skin=None, stiffness_scale=1.0,
-                 velocities=None, angular_velocities=None, sort=True):
+                 velocities=None, angular_velocities=None, sort=True, threads=None):
         x = np.array(positions, float).reshape(-1, 3)
         n = len(x)
         if n == 0:
@@ -83,6 +86,9 @@ class Simulation:
             raise ValueError("`radii` must be positive and finite")
         if not np.all(np.isfinite(x)):
             raise ValueError("`positions` must be finite")
+        self.threads = C.THREADS if threads is None else int(threads)
+        if self.threads < 1:
+            raise ValueError(f"`threads` must be ≥ 1, got {threads}")
         self.material = dict(material)
         self.wall_material = dict(wall_material)
         for key in ("young", "poisson", "density"):
@@ -315,6 +321,16 @@ class Simulation:
         self.x0 = self.x.copy()
 
     # ------------------------------------------------------------------ running
+    def _step_kernel(self, *args):
+        """`kernels.run_steps` on `threads` numba threads (numba's count restored after)."""
+        k = self._kernels()
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            return k.run_steps(*args)
+        finally:
+            numba.set_num_threads(before)
+
     def run(self, nsteps, *, motion=None, chunk=None, callback=None, progress=None,
             resort_every=None):
         """Advance `nsteps` steps.
@@ -356,7 +372,7 @@ class Simulation:
             else:
                 series = np.zeros((1, nb, 6))
             first = 0.5 * self.dt if self._first_kick else self.dt
-            self.off, self.nbr, self.hist, nreb = k.run_steps(
+            self.off, self.nbr, self.hist, nreb = self._step_kernel(
                 ns, self.x, self.v, self.w, self.f, self.t, self.r, self.m, self.inv_m,
                 self.inv_i, self.x0, self.off, self.nbr, self.hist, self.wtype, self.wpt,
                 self.wnrm, self.wrad, self.wbody, self.whist, self.boff, self.bvel, self.bkind,
@@ -457,7 +473,7 @@ class Simulation:
         self.w[:] = 0.0 if dth is None else dth / self.dt
         zero = np.zeros(n)
         bkind = np.zeros_like(self.bkind)  # walls held where they are
-        self.off, self.nbr, self.hist, nreb = k.run_steps(
+        self.off, self.nbr, self.hist, nreb = self._step_kernel(
             1, self.x, self.v, self.w, self.f, self.t, self.r, self.m, zero, zero, self.x0,
             self.off, self.nbr, self.hist, self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
             self.whist, self.boff, self.bvel, bkind, self.bmass, self.bfext, self.bdamp,

@@ -28,13 +28,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from simulators.dem import config as C
 
 # FIRE (run_steps): steps of positive power before the step grows, growth, cut, mixing
 FIRE_NMIN, FIRE_INC, FIRE_DEC, FIRE_ALPHA, FIRE_FALPHA, FIRE_DTMIN = 5, 1.1, 0.5, 0.1, 0.99, 0.02
 FIRE_LEN = 8
+# grains per block of the parallel sweeps (`run_steps`): the unit of work of a thread and of
+# the partial sums, so that the result does not depend on the number of threads
+BLOCK = 64
+# per-block sums of `_grain_step`: FIRE's power and norms, then the diagnostics
+_S_PW, _S_SV, _S_SF, _S_SW, _S_ST, _S_KE, _S_KER = 0, 1, 2, 3, 4, 5, 6
+_S_FMAX, _S_VMAX, _S_DMAX, _S_LONELY, _S_FSUM, _S_NCONT = 7, 8, 9, 10, 11, 12
+_S_LEN = 13
 
 _JIT = {"cache": True, "fastmath": True, "error_model": "numpy", "boundscheck": False}
 
@@ -243,87 +250,43 @@ def _mindlin_coulomb(h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, kt, etat, fcrit)
 
 
 @njit(**_JIT)
-def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
-              wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire):
-    """Advance `nsteps` velocity-Verlet steps (forces, walls and integration fused).
+def reverse_list(off, nbr):
+    """The transpose of the half list (CSR): for each grain j, the slots s (ascending) of the
+    rows i < j that hold j — where `run_steps` gathers the forces on j."""
+    n = off.shape[0] - 1
+    roff = np.zeros(n + 1, np.int64)
+    for s in range(nbr.shape[0]):
+        roff[nbr[s] + 1] += 1
+    for i in range(n):
+        roff[i + 1] += roff[i]
+    pos = roff[:n].copy()
+    rslot = np.empty(nbr.shape[0], np.int64)
+    for i in range(n):
+        for s in range(off[i], off[i + 1]):
+            j = nbr[s]
+            rslot[pos[j]] = s
+            pos[j] += 1
+    return roff, rslot
 
-    Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
-    0 kinetic energy (full step), 1 max unbalanced force |F_i| over grains, 2 sum of contact
-    normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
-    the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
-    (n, 6) the force and torque on each grain at the last step (drag included).
 
-    ``fire`` (len ``FIRE_LEN``): with ``fire[0]`` = 1 the steps are FIRE's (Bitzek et al.,
-    PRL 97, 170201 (2006); the leapfrog form of Guénolé et al. 2020): after each kick the
-    velocities are mixed towards the forces, v ← (1 − α) v + α |v|/|F| F (translations and
-    rotations each with their own norms, those of the previous step), the step grows by
-    ``FIRE_INC`` up to ``fire[4]`` after ``FIRE_NMIN`` steps of positive power P = F·v + T·ω,
-    and a step with P ≤ 0 halves the step and stops every grain where it is. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
-    step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops. With ``fire[0]`` = 2 the steps are
-    ordinary ones with Cundall's local damping instead (Cundall 1987; PFC's default α = 0.7 in
-    ``fire[1]``): every force and torque component is reduced by α|F| against its velocity.
-    """
+@njit(parallel=True, **_JIT)
+def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last):
+    """Phase 1 of a step: every contact of the half list, in parallel over blocks of ``BLOCK``
+    rows. Slot s (i → j) gets the force on j ``sf[s, :3]`` (on i the opposite), the torques on
+    i ``sf[s, 3:6]`` and on j ``sf[s, 6:9]``, ``act[s]`` 1 if touching; its Mindlin history is
+    advanced. At the last step ``bpair[b]`` gets the block's sum of Hertz forces and count."""
     n = x.shape[0]
-    nw = wtype.shape[0]
-    nb = boff.shape[0]
-    dt = P[C.DT]
     Es = P[C.E_STAR]
     Gs = P[C.G_STAR]
     beta = P[C.BETA]
     gam_t = P[C.GAMMA_T]
     mu = P[C.MU]
     mur = P[C.MU_ROLL]
-    Esw = P[C.E_STAR_W]
-    Gsw = P[C.G_STAR_W]
-    betaw = P[C.BETA_W]
-    muw = P[C.MU_W]
-    murw = P[C.MU_ROLL_W]
-    skin = P[C.SKIN]
-    gglob = P[C.GLOBAL_DAMP]
-    grot = P[C.GLOBAL_DAMP_ROT]
-    gx = P[C.GX]
-    gy = P[C.GY]
-    gz = P[C.GZ]
     wroll = P[C.ROLL_OMEGA]
-    half_skin2 = 0.25 * skin * skin
-    rebuilds = 0
-    kick = first_kick
-    nser = series.shape[0]
-    fon = fire[0] == 1.0
-    local_damp = fire[0] == 2.0
-    if fon:
-        dt = fire[3]
-        kick = dt
-    alpha = fire[1]
-    cv = fire[5]
-    cw = fire[6]
-    for step in range(nsteps):
-        pw = 0.0
-        sv = 0.0
-        sf = 0.0
-        sw = 0.0
-        st = 0.0
-        last = step == nsteps - 1
-        for q in range(nw):
-            wf_now[q, 0] = 0.0
-            wf_now[q, 1] = 0.0
-            wf_now[q, 2] = 0.0
-        cvx = bvel[0, 0]
-        cvy = bvel[0, 1]
-        cvz = bvel[0, 2]
-        ke = 0.0
-        ker = 0.0
-        fmax = 0.0
+    for b in prange(nblk):
         fsum = 0.0
         ncont = 0.0
-        vmax = 0.0
-        dmax2 = 0.0
-        lonely = 0.0
-        if last:
-            for i in range(n):
-                fout[i, 0] = 0.0  # column 0 counts contacts until grain i is complete
-        for i in range(n):
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
             ri = r[i]
             mi = m[i]
             xi0 = x[i, 0]
@@ -335,105 +298,6 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             wi0 = w[i, 0]
             wi1 = w[i, 1]
             wi2 = w[i, 2]
-            # accumulated from rows k < i, plus gravity and global drag
-            fx = f[i, 0] + mi * gx - gglob * mi * (vi0 - cvx)
-            fy = f[i, 1] + mi * gy - gglob * mi * (vi1 - cvy)
-            fz = f[i, 2] + mi * gz - gglob * mi * (vi2 - cvz)
-            if grot != 0.0:
-                ii_ = 1.0 / inv_i[i]
-                tx = t[i, 0] - grot * ii_ * wi0
-                ty = t[i, 1] - grot * ii_ * wi1
-                tz = t[i, 2] - grot * ii_ * wi2
-            else:
-                tx = t[i, 0]
-                ty = t[i, 1]
-                tz = t[i, 2]
-            # ---------------- walls (R* = r_i, m* = m_i)
-            for q in range(nw):
-                bq = wbody[q]
-                if wtype[q] == 0:
-                    n0 = wnrm[q, 0]
-                    n1 = wnrm[q, 1]
-                    n2 = wnrm[q, 2]
-                    gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
-                           + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
-                else:
-                    dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
-                    dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
-                    rho2 = dx_ * dx_ + dy_ * dy_
-                    lim = wrad[q] - ri
-                    if lim > 0.0 and rho2 < lim * lim:
-                        gap = wrad[q]  # clear of the side wall: skip the square root
-                    else:
-                        rho = math.sqrt(rho2)
-                        gap = wrad[q] - rho
-                    if ri - gap > 0.0:
-                        if rho > 0.0:
-                            n0 = -dx_ / rho
-                            n1 = -dy_ / rho
-                        else:
-                            n0 = 1.0
-                            n1 = 0.0
-                        n2 = 0.0
-                delta = ri - gap
-                if delta <= 0.0:
-                    if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
-                        whist[i, q, 0] = 0.0
-                        whist[i, q, 1] = 0.0
-                        whist[i, q, 2] = 0.0
-                    continue
-                a = math.sqrt(ri * delta)
-                fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
-                kn = 2.0 * Esw * a                          # tangent stiffness
-                etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
-                arm = ri - 0.5 * delta
-                # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
-                vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
-                vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
-                vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
-                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-                vt0 = vr0 - vn * n0
-                vt1 = vr1 - vn * n1
-                vt2 = vr2 - vn * n2
-                fn = fne - etan * vn
-                # Mindlin history: rotate into the tangent plane, keep the magnitude
-                h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
-                    whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
-                    vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
-                whist[i, q, 0] = h0
-                whist[i, q, 1] = h1
-                whist[i, q, 2] = h2
-                F0 = fn * n0 + ft0
-                F1 = fn * n1 + ft1
-                F2 = fn * n2 + ft2
-                fx += F0
-                fy += F1
-                fz += F2
-                wf_now[q, 0] -= F0
-                wf_now[q, 1] -= F1
-                wf_now[q, 2] -= F2
-                # torque on the grain: (−arm n) × F_t
-                tx -= arm * (n1 * ft2 - n2 * ft1)
-                ty -= arm * (n2 * ft0 - n0 * ft2)
-                tz -= arm * (n0 * ft1 - n1 * ft0)
-                if murw > 0.0:
-                    # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
-                    # regularised below ω_c (viscous there: no chatter in explicit steps)
-                    wn = wi0 * n0 + wi1 * n1 + wi2 * n2
-                    o0 = wi0 - wn * n0
-                    o1 = wi1 - wn * n1
-                    o2 = wi2 - wn * n2
-                    on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
-                    if on > 0.0:
-                        mr = murw * ri * abs(fn) / max(on, wroll)
-                        tx -= mr * o0
-                        ty -= mr * o1
-                        tz -= mr * o2
-                if last:
-                    fsum += fne
-                    ncont += 1.0
-                    fout[i, 0] += 1.0
-            # ---------------- pairs j > i
             for s in range(off[i], off[i + 1]):
                 j = nbr[s]
                 d0 = x[j, 0] - xi0
@@ -443,11 +307,13 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 rs = ri + rj
                 dd = d0 * d0 + d1 * d1 + d2 * d2
                 if dd >= rs * rs:
+                    act[s] = 0
                     if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
                         hist[s, 0] = 0.0
                         hist[s, 1] = 0.0
                         hist[s, 2] = 0.0
                     continue
+                act[s] = 1
                 dist = math.sqrt(dd)
                 inv = 1.0 / dist
                 n0 = d0 * inv
@@ -483,25 +349,19 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 hist[s, 1] = h1
                 hist[s, 2] = h2
                 # force on j: F_n n + F_t; on i the opposite
-                F0 = fn * n0 + ft0
-                F1 = fn * n1 + ft1
-                F2 = fn * n2 + ft2
-                fx -= F0
-                fy -= F1
-                fz -= F2
-                f[j, 0] += F0
-                f[j, 1] += F1
-                f[j, 2] += F2
+                sf[s, 0] = fn * n0 + ft0
+                sf[s, 1] = fn * n1 + ft1
+                sf[s, 2] = fn * n2 + ft2
                 # torques: T_i = −a_i n × F_t, T_j = −a_j n × F_t
                 c0 = n1 * ft2 - n2 * ft1
                 c1 = n2 * ft0 - n0 * ft2
                 c2 = n0 * ft1 - n1 * ft0
-                tx -= ai * c0
-                ty -= ai * c1
-                tz -= ai * c2
-                t[j, 0] -= aj * c0
-                t[j, 1] -= aj * c1
-                t[j, 2] -= aj * c2
+                ti0 = -ai * c0
+                ti1 = -ai * c1
+                ti2 = -ai * c2
+                tj0 = -aj * c0
+                tj1 = -aj * c1
+                tj2 = -aj * c2
                 if mur > 0.0:
                     o0 = wi0 - w[j, 0]
                     o1 = wi1 - w[j, 1]
@@ -513,18 +373,199 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                     on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
                     if on > 0.0:
                         mr = mur * Rs * abs(fn) / max(on, wroll)
-                        tx -= mr * o0
-                        ty -= mr * o1
-                        tz -= mr * o2
-                        t[j, 0] += mr * o0
-                        t[j, 1] += mr * o1
-                        t[j, 2] += mr * o2
+                        ti0 -= mr * o0
+                        ti1 -= mr * o1
+                        ti2 -= mr * o2
+                        tj0 += mr * o0
+                        tj1 += mr * o1
+                        tj2 += mr * o2
+                sf[s, 3] = ti0
+                sf[s, 4] = ti1
+                sf[s, 5] = ti2
+                sf[s, 6] = tj0
+                sf[s, 7] = tj1
+                sf[s, 8] = tj2
                 if last:
                     fsum += fne
                     ncont += 1.0
-                    fout[i, 0] += 1.0
-                    fout[j, 0] += 1.0
-            # ---------------- i is complete: kick (½ + ½), drift, reset
+        bpair[b, 0] = fsum
+        bpair[b, 1] = ncont
+
+
+@njit(parallel=True, **_JIT)
+def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
+                wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
+                fon, local_damp, last, fout, bsum, bwf):
+    """Phase 2 of a step, in parallel over blocks of ``BLOCK`` grains: each grain's walls, its
+    pair forces gathered from its own row and its reverse list (`reverse_list`) in slot order,
+    gravity and drag, then the kick and drift (and FIRE's mixing). Per block: ``bsum[b]`` the
+    sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the force on each wall."""
+    n = x.shape[0]
+    nw = wtype.shape[0]
+    Esw = P[C.E_STAR_W]
+    Gsw = P[C.G_STAR_W]
+    betaw = P[C.BETA_W]
+    gam_t = P[C.GAMMA_T]
+    muw = P[C.MU_W]
+    murw = P[C.MU_ROLL_W]
+    gglob = P[C.GLOBAL_DAMP]
+    grot = P[C.GLOBAL_DAMP_ROT]
+    gx = P[C.GX]
+    gy = P[C.GY]
+    gz = P[C.GZ]
+    wroll = P[C.ROLL_OMEGA]
+    cvx = bvel[0, 0]
+    cvy = bvel[0, 1]
+    cvz = bvel[0, 2]
+    for b in prange(nblk):
+        pw = 0.0
+        sv = 0.0
+        sff = 0.0
+        sw = 0.0
+        st = 0.0
+        ke = 0.0
+        ker = 0.0
+        fmax = 0.0
+        vmax = 0.0
+        dmax2 = 0.0
+        lonely = 0.0
+        fsum = 0.0
+        ncont = 0.0
+        for q in range(nw):
+            bwf[b, q, 0] = 0.0
+            bwf[b, q, 1] = 0.0
+            bwf[b, q, 2] = 0.0
+        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            ri = r[i]
+            mi = m[i]
+            xi0 = x[i, 0]
+            xi1 = x[i, 1]
+            xi2 = x[i, 2]
+            vi0 = v[i, 0]
+            vi1 = v[i, 1]
+            vi2 = v[i, 2]
+            wi0 = w[i, 0]
+            wi1 = w[i, 1]
+            wi2 = w[i, 2]
+            nc = 0
+            # gravity and global drag
+            fx = mi * gx - gglob * mi * (vi0 - cvx)
+            fy = mi * gy - gglob * mi * (vi1 - cvy)
+            fz = mi * gz - gglob * mi * (vi2 - cvz)
+            if grot != 0.0:
+                ii_ = 1.0 / inv_i[i]
+                tx = -grot * ii_ * wi0
+                ty = -grot * ii_ * wi1
+                tz = -grot * ii_ * wi2
+            else:
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+            # ---------------- walls (R* = r_i, m* = m_i)
+            for q in range(nw):
+                bq = wbody[q]
+                if wtype[q] == 0:
+                    n0 = wnrm[q, 0]
+                    n1 = wnrm[q, 1]
+                    n2 = wnrm[q, 2]
+                    gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
+                           + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
+                else:
+                    dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
+                    dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
+                    rho2 = dx_ * dx_ + dy_ * dy_
+                    lim = wrad[q] - ri
+                    rho = 0.0
+                    if lim > 0.0 and rho2 < lim * lim:
+                        gap = wrad[q]  # clear of the side wall: skip the square root
+                    else:
+                        rho = math.sqrt(rho2)
+                        gap = wrad[q] - rho
+                    n0 = 1.0
+                    n1 = 0.0
+                    n2 = 0.0
+                    if ri - gap > 0.0 and rho > 0.0:
+                        n0 = -dx_ / rho
+                        n1 = -dy_ / rho
+                delta = ri - gap
+                if delta <= 0.0:
+                    if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
+                        whist[i, q, 0] = 0.0
+                        whist[i, q, 1] = 0.0
+                        whist[i, q, 2] = 0.0
+                    continue
+                a = math.sqrt(ri * delta)
+                fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
+                kn = 2.0 * Esw * a                          # tangent stiffness
+                etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
+                arm = ri - 0.5 * delta
+                # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
+                vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
+                vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
+                vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
+                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+                vt0 = vr0 - vn * n0
+                vt1 = vr1 - vn * n1
+                vt2 = vr2 - vn * n2
+                fn = fne - etan * vn
+                # Mindlin history: rotate into the tangent plane, keep the magnitude
+                h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
+                    whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
+                    vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
+                whist[i, q, 0] = h0
+                whist[i, q, 1] = h1
+                whist[i, q, 2] = h2
+                F0 = fn * n0 + ft0
+                F1 = fn * n1 + ft1
+                F2 = fn * n2 + ft2
+                fx += F0
+                fy += F1
+                fz += F2
+                bwf[b, q, 0] -= F0
+                bwf[b, q, 1] -= F1
+                bwf[b, q, 2] -= F2
+                # torque on the grain: (−arm n) × F_t
+                tx -= arm * (n1 * ft2 - n2 * ft1)
+                ty -= arm * (n2 * ft0 - n0 * ft2)
+                tz -= arm * (n0 * ft1 - n1 * ft0)
+                if murw > 0.0:
+                    # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
+                    # regularised below ω_c (viscous there: no chatter in explicit steps)
+                    wn = wi0 * n0 + wi1 * n1 + wi2 * n2
+                    o0 = wi0 - wn * n0
+                    o1 = wi1 - wn * n1
+                    o2 = wi2 - wn * n2
+                    on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+                    if on > 0.0:
+                        mr = murw * ri * abs(fn) / max(on, wroll)
+                        tx -= mr * o0
+                        ty -= mr * o1
+                        tz -= mr * o2
+                nc += 1
+                if last:
+                    fsum += fne
+                    ncont += 1.0
+            # ---------------- pairs: i's own row (i → j), then the rows k < i that hold i
+            for s in range(off[i], off[i + 1]):
+                if act[s]:
+                    fx -= sf[s, 0]
+                    fy -= sf[s, 1]
+                    fz -= sf[s, 2]
+                    tx += sf[s, 3]
+                    ty += sf[s, 4]
+                    tz += sf[s, 5]
+                    nc += 1
+            for k in range(roff[i], roff[i + 1]):
+                s = rslot[k]
+                if act[s]:
+                    fx += sf[s, 0]
+                    fy += sf[s, 1]
+                    fz += sf[s, 2]
+                    tx += sf[s, 6]
+                    ty += sf[s, 7]
+                    tz += sf[s, 8]
+                    nc += 1
+            # ---------------- i is complete: kick (½ + ½), drift
             im = inv_m[i]
             ii = inv_i[i]
             if last:
@@ -544,7 +585,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 ff = fx * fx + fy * fy + fz * fz
                 if ff > fmax:
                     fmax = ff
-                if fout[i, 0] == 0.0:
+                if nc == 0:
                     lonely += 1.0
                 fout[i, 0] = fx
                 fout[i, 1] = fy
@@ -570,7 +611,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             if fon:
                 pw += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
                 sv += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
-                sf += fx * fx + fy * fy + fz * fz
+                sff += fx * fx + fy * fy + fz * fz
                 sw += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
                 st += tx * tx + ty * ty + tz * tz
                 a1 = 1.0 - alpha
@@ -598,17 +639,104 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             e = e0 * e0 + e1 * e1 + e2 * e2
             if e > dmax2:
                 dmax2 = e
-            f[i, 0] = 0.0
-            f[i, 1] = 0.0
-            f[i, 2] = 0.0
-            t[i, 0] = 0.0
-            t[i, 1] = 0.0
-            t[i, 2] = 0.0
-        # ---------------- walls: sums, then move the bodies
+        bsum[b, _S_PW] = pw
+        bsum[b, _S_SV] = sv
+        bsum[b, _S_SF] = sff
+        bsum[b, _S_SW] = sw
+        bsum[b, _S_ST] = st
+        bsum[b, _S_KE] = ke
+        bsum[b, _S_KER] = ker
+        bsum[b, _S_FMAX] = fmax
+        bsum[b, _S_VMAX] = vmax
+        bsum[b, _S_DMAX] = dmax2
+        bsum[b, _S_LONELY] = lonely
+        bsum[b, _S_FSUM] = fsum
+        bsum[b, _S_NCONT] = ncont
+
+
+@njit(**_JIT)
+def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
+              wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire):
+    """Advance `nsteps` velocity-Verlet steps (pair forces, then walls, gathering and
+    integration; each phase parallel over blocks of grains, `_pair_forces` and `_grain_step`).
+
+    The result does not depend on the number of threads, bit for bit: every grain sums its
+    forces in the same order (its walls, its own row's slots, its reverse list's slots), and
+    the global sums (FIRE's power and norms, the diagnostics, the wall forces) are summed per
+    block of ``BLOCK`` grains, then over the blocks in order. `f` and `t` are unused (kept
+    zero). Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
+    0 kinetic energy (full step), 1 max unbalanced force |F_i| over grains, 2 sum of contact
+    normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
+    the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
+    (n, 6) the force and torque on each grain at the last step (drag included).
+
+    ``fire`` (len ``FIRE_LEN``): with ``fire[0]`` = 1 the steps are FIRE's (Bitzek et al.,
+    PRL 97, 170201 (2006); the leapfrog form of Guénolé et al. 2020): after each kick the
+    velocities are mixed towards the forces, v ← (1 − α) v + α |v|/|F| F (translations and
+    rotations each with their own norms, those of the previous step), the step grows by
+    ``FIRE_INC`` up to ``fire[4]`` after ``FIRE_NMIN`` steps of positive power P = F·v + T·ω,
+    and a step with P ≤ 0 halves the step and stops every grain where it is. State kept in ``fire``: 1 α, 2 steps with P > 0, 3 current step, 4 largest
+    step, 5 |v|/|F|, 6 |ω|/|T|, 7 number of stops. With ``fire[0]`` = 2 the steps are
+    ordinary ones with Cundall's local damping instead (Cundall 1987; PFC's default α = 0.7 in
+    ``fire[1]``): every force and torque component is reduced by α|F| against its velocity.
+    """
+    n = x.shape[0]
+    nw = wtype.shape[0]
+    nb = boff.shape[0]
+    dt = P[C.DT]
+    skin = P[C.SKIN]
+    half_skin2 = 0.25 * skin * skin
+    rebuilds = 0
+    kick = first_kick
+    nser = series.shape[0]
+    fon = fire[0] == 1.0
+    local_damp = fire[0] == 2.0
+    if fon:
+        dt = fire[3]
+        kick = dt
+    alpha = fire[1]
+    cv = fire[5]
+    cw = fire[6]
+    nblk = (n + BLOCK - 1) // BLOCK
+    bsum = np.zeros((nblk, _S_LEN))
+    bwf = np.zeros((nblk, nw, 3))
+    bpair = np.zeros((nblk, 2))
+    roff, rslot = reverse_list(off, nbr)
+    sf = np.empty((nbr.shape[0], 9))
+    act = np.zeros(nbr.shape[0], np.uint8)
+    for step in range(nsteps):
+        last = step == nsteps - 1
+        _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last)
+        _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
+                    wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv,
+                    cw, fon, local_damp, last, fout, bsum, bwf)
+        # ---------------- the global sums, block by block in order (deterministic)
+        for k in range(_S_LEN):
+            diag_acc = 0.0
+            if k == _S_FMAX or k == _S_VMAX or k == _S_DMAX:
+                for b in range(nblk):
+                    if bsum[b, k] > diag_acc:
+                        diag_acc = bsum[b, k]
+            else:
+                for b in range(nblk):
+                    diag_acc += bsum[b, k]
+            bsum[0, k] = diag_acc  # block 0 holds the total until the next sweep
         for q in range(nw):
-            wf_sum[q, 0] += wf_now[q, 0]
-            wf_sum[q, 1] += wf_now[q, 1]
-            wf_sum[q, 2] += wf_now[q, 2]
+            s0 = 0.0
+            s1 = 0.0
+            s2 = 0.0
+            for b in range(nblk):
+                s0 += bwf[b, q, 0]
+                s1 += bwf[b, q, 1]
+                s2 += bwf[b, q, 2]
+            wf_now[q, 0] = s0
+            wf_now[q, 1] = s1
+            wf_now[q, 2] = s2
+            wf_sum[q, 0] += s0
+            wf_sum[q, 1] += s1
+            wf_sum[q, 2] += s2
+        # ---------------- move the bodies
         for b in range(nb):
             if bkind[b] == 1:
                 k = step0 + step + 1
@@ -626,9 +754,13 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 bvel[b, 2] += kick * fb / bmass[b]
                 boff[b, 2] += dt * bvel[b, 2]
         if fon:
-            cv = math.sqrt(sv / sf) if sf > 0.0 else 0.0
+            sv = bsum[0, _S_SV]
+            sff = bsum[0, _S_SF]
+            sw = bsum[0, _S_SW]
+            st = bsum[0, _S_ST]
+            cv = math.sqrt(sv / sff) if sff > 0.0 else 0.0
             cw = math.sqrt(sw / st) if st > 0.0 else 0.0
-            if pw > 0.0:
+            if bsum[0, _S_PW] > 0.0:
                 fire[2] += 1.0
                 if fire[2] > FIRE_NMIN:
                     dt = min(dt * FIRE_INC, fire[4])
@@ -647,21 +779,31 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
                 cv = 0.0
                 cw = 0.0
         kick = dt
+        dmax2 = bsum[0, _S_DMAX]
         if last:
-            diag[0] = ke
-            diag[1] = math.sqrt(fmax)
+            fsum = bsum[0, _S_FSUM]
+            ncont = bsum[0, _S_NCONT]
+            for b in range(nblk):
+                fsum += bpair[b, 0]
+                ncont += bpair[b, 1]
+            diag[0] = bsum[0, _S_KE]
+            diag[1] = math.sqrt(bsum[0, _S_FMAX])
             diag[2] = fsum
             diag[3] = ncont
-            diag[4] = math.sqrt(vmax)
+            diag[4] = math.sqrt(bsum[0, _S_VMAX])
             diag[5] = math.sqrt(dmax2)
-            diag[6] = ker
-            diag[7] = lonely
+            diag[6] = bsum[0, _S_KER]
+            diag[7] = bsum[0, _S_LONELY]
         # ---------------- neighbour list: rebuild when a grain moved more than skin/2
         if dmax2 > half_skin2:
             off2, nbr2 = build_list(x, r, skin)
             hist = remap_history(off, nbr, hist, off2, nbr2)
             off = off2
             nbr = nbr2
+            roff, rslot = reverse_list(off, nbr)
+            if nbr.shape[0] > sf.shape[0]:
+                sf = np.empty((nbr.shape[0] + nbr.shape[0] // 4, 9))
+                act = np.zeros(sf.shape[0], np.uint8)
             for i in range(n):
                 x0[i, 0] = x[i, 0]
                 x0[i, 1] = x[i, 1]

@@ -2,13 +2,16 @@
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
 from simulators.dem import config as C
+from simulators.dem import cup_scene
 from simulators.dem import contact_law as law
 from simulators.dem.detect import plane
 from simulators.dem.engine import Simulation
+from simulators.dem.protocols import _scene_sim
 
 R = 1e-3
 MAT = dict(C.TUNGSTEN, friction=0.5)
@@ -119,3 +122,25 @@ def test_bad_input():
         Simulation([[0, 0, 0]], [1e-3], {"young": 1e9}, WALL, [])
     with pytest.raises(ValueError, match="restitution"):
         Simulation([[0, 0, 0]], [1e-3], MAT, WALL, [], damping={"restitution": 0.0})
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba's pool has one thread")
+@pytest.mark.parametrize("mode", ["dynamics", "fire"])
+def test_threads_give_the_same_state_bit_for_bit(mode):
+    """One thread and two: the same positions, velocities, springs and forces, bit for bit
+    (every grain sums its forces in slot order, global sums go block by block:
+    `kernels.run_steps`), through collisions, rebuilds, walls, rolling friction and FIRE."""
+    scene = cup_scene(300, seed=4, rolling_friction=0.02)
+    out = []
+    for threads in (1, 2):
+        sim = _scene_sim(scene, 1e-3, 0.3, 0.0)
+        sim.threads = threads
+        if mode == "fire":
+            sim.run(3000)
+            sim.start_fire()
+        sim.run(1500)
+        out.append((sim.x.copy(), sim.v.copy(), sim.w.copy(), sim.hist.copy(), sim.whist.copy(),
+                    sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy(), sim.rebuilds))
+    assert out[0][-1] == out[1][-1] > 0
+    for a, b in zip(out[0][:-1], out[1][:-1], strict=True):
+        np.testing.assert_array_equal(a, b)
