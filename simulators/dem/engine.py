@@ -349,7 +349,6 @@ class Simulation:
         nsteps = int(nsteps)
         if nsteps < 0:
             raise ValueError(f"`nsteps` must be ≥ 0, got {nsteps}")
-        k = self._kernels()
         chunk = nsteps if chunk is None else max(1, int(chunk))
         P = self._params()
         if motion is not None:
