@@ -42,6 +42,7 @@ from simulators.dem.detect import overlapping_pairs, plane, wall_gap
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
+from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
 ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
@@ -209,28 +210,31 @@ def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
     return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
 
 
-def _least_motion(L, A, b, n, r_min):
-    """The displacement (3n) of `stiffen_exact`'s step: the KKT system of min uᵀLu subject
-    to A u = b, or, where it is
-    singular or its solution not a small move (a dense, hyperstatic network has dependent
-    contact constraints: seen after compaction), the penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ,
-    the least-squares compromise between the constraints; None if neither gives one."""
+def _least_motion(L, A, b, n, r_min, perm):
+    """The displacement (3n) of `stiffen_exact`'s step, min uᵀLu subject to A u = b: the
+    penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ (δ = 1e-6: the constraints met to ~δ relative,
+    the rest left to the next iteration), symmetric positive definite, factorised by SuperLU
+    in the nested-dissection order `perm` of the grains' DOFs (`sparse_lu.factor`; measured on
+    a default 5 000-grain cup stiffened × 1000: the whole `stiffen_exact` 1.4 s CPU, against
+    25 s with three 8 s KKT solves in SuperLU's own order); it is also the least-squares compromise where the constraints are dependent (a
+    dense, hyperstatic network after compaction). Where its move is not small, the KKT system
+    [[L, Aᵀ], [A, 0]]; None if neither gives one."""
     def small(u):
         return u is not None and np.all(np.isfinite(u)) and np.max(np.abs(u)) < r_min
 
-    K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
+    delta = 1e-6
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", spla.MatrixRankWarning)
         try:
-            u = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))[:3 * n]
+            Kp = (L + 1e-6 * sp.identity(3 * n) + (A.T @ A) / delta).tocsr()
+            u = factor(Kp, perm).solve(A.T @ b / delta)
         except (RuntimeError, ValueError):
             u = None
         if small(u):
             return u
-        delta = 1e-4
+        K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
         try:
-            u = spla.spsolve((L + 1e-6 * sp.identity(3 * n) + (A.T @ A) / delta).tocsc(),
-                             A.T @ b / delta)
+            u = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))[:3 * n]
         except (RuntimeError, ValueError):
             u = None
     return u if small(u) else None
@@ -260,6 +264,7 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
     x_orig = sim.x.copy()
     _scale_load(sim, sim.gravity.copy(), stiffness)
     n = len(sim.r)
+    perm = (3 * grain_ordering(pairs, sim.x)[:, None] + np.arange(3)).ravel()
     err = 0.0
     for it in range(iterations + 1):
         newp, wp, wq, ovp, ovw = _new_contacts(sim, x_orig, pairs, wall_p, wall_q)
@@ -296,7 +301,7 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
                            (np.concatenate([bi.ravel(), bj.ravel(), bi.ravel(), bj.ravel()]),
                             np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
                           shape=(3 * n, 3 * n))
-        u = _least_motion(L, A, b, n, float(np.min(sim.r)))
+        u = _least_motion(L, A, b, n, float(np.min(sim.r)), perm)
         if u is None:
             break                    # the minimisation that follows takes it from here
         sim.x += u.reshape(n, 3)

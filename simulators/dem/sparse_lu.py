@@ -20,22 +20,29 @@ try:
 except ImportError:  # the optional [dem] extra; bisection instead
     pymetis = None
 
-__all__ = ["dof_ordering", "factor", "PermutedLU", "metis_order", "bisection_order"]
+__all__ = ["dof_ordering", "grain_ordering", "factor", "PermutedLU", "metis_order",
+           "bisection_order"]
+
+
+def grain_ordering(pairs, positions, grains=None):
+    """The `grains` (default all) in nested-dissection order of the contact graph of `pairs`
+    (k, 2): METIS when installed, else recursive bisection of the `positions`."""
+    n = len(positions)
+    pairs = np.asarray(pairs, int).reshape(-1, 2)
+    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    G = (G + G.T).tocsr()
+    G.sum_duplicates()
+    grains = np.arange(n) if grains is None else grains
+    if pymetis is not None:
+        return metis_order(G, grains)
+    return bisection_order(G, positions, grains)
 
 
 def dof_ordering(packing, active):
     """Permutation of the `active` DOFs (6 per grain): grains in nested-dissection order of the
-    contact graph, METIS when installed, else recursive bisection."""
+    contact graph (`grain_ordering`), then their DOFs."""
     n = packing.n_particles
-    pairs = packing.contacts.pairs
-    G = sp.csr_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-    G = (G + G.T).tocsr()
-    G.sum_duplicates()
-    grains = np.unique(active // 6)
-    if pymetis is not None:
-        order = metis_order(G, grains)
-    else:
-        order = bisection_order(G, packing.positions, grains)
+    order = grain_ordering(packing.contacts.pairs, packing.positions, np.unique(active // 6))
     rank = np.full(n, n, int)
     rank[order] = np.arange(len(order))
     return np.lexsort((active, rank[active // 6]))
