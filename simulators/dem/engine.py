@@ -571,19 +571,20 @@ class Simulation:
         x, r = x[order], r[order]
         perm_to_orig = np.empty(len(order), np.int64)
         perm_to_orig[order] = np.arange(len(order))  # internal index -> output index
+        n = len(r)
         ii, jj, hh = k.list_to_pairs(self.off, self.nbr, self.hist)
-        tang_pair = {}
+        a, b = perm_to_orig[ii], perm_to_orig[jj]
+        swap = a > b
+        # ξ belongs to the force on the second grain: swapping the pair flips its sign
+        hh = np.where(swap[:, None], -hh, hh)
+        key_h = np.where(swap, b * n + a, a * n + b)
         E, nu = self.material["young"] * self.stiffness_scale, self.material["poisson"]
         mu = self.material["friction"]
-        for a, b, h in zip(perm_to_orig[ii], perm_to_orig[jj], hh, strict=True):
-            if a > b:
-                a, b, h = b, a, -h
-            tang_pair[(int(a), int(b))] = h
         walls = self.current_walls()
-        tang_wall = {}
+        nw = len(walls)
         pp, qq = np.nonzero(np.any(self.whist != 0, axis=2))
-        for p, q in zip(pp, qq, strict=True):
-            tang_wall[(int(perm_to_orig[p]), int(q))] = self.whist[p, q].copy()
+        key_w = perm_to_orig[pp] * max(nw, 1) + qq
+        hw = self.whist[pp, qq]
         mat = dict(self.material)
         mat["young"] = E
         wmat = dict(self.wall_material)
@@ -592,13 +593,12 @@ class Simulation:
         # tangential: F_t = −k_t ξ, capped at μ F_n (the static, elastic part)
         Gs = law.effective_shear(E, nu, E, nu)
         Rs = law.effective_radius(r[pc.pairs[:, 0]], r[pc.pairs[:, 1]]) if len(pc) else np.zeros(0)
-        xi = np.array([tang_pair.get((int(a), int(b)), np.zeros(3)) for a, b in pc.pairs]).reshape(-1, 3)
+        xi = _lookup(key_h, hh, pc.pairs[:, 0].astype(np.int64) * n + pc.pairs[:, 1])
         xi -= np.sum(xi * pc.normals, axis=1)[:, None] * pc.normals
         kt = law.mindlin_stiffness(Gs, Rs, pc.overlaps)
         pc.tangential_spring, pc.tangential_force, pc.sliding = _cap(xi, kt, mu, pc.normal_force)
         Gsw = law.effective_shear(E, nu, wmat["young"], wmat["poisson"])
-        xiw = np.array([tang_wall.get((int(p), int(q)), np.zeros(3))
-                        for p, q in zip(wc.particle, wc.wall, strict=True)]).reshape(-1, 3)
+        xiw = _lookup(key_w, hw, np.asarray(wc.particle, np.int64) * max(nw, 1) + wc.wall)
         xiw -= np.sum(xiw * wc.normals, axis=1)[:, None] * wc.normals
         ktw = law.mindlin_stiffness(Gsw, law.effective_radius(r[wc.particle]), wc.overlaps)
         wc.tangential_spring, wc.tangential_force, wc.sliding = _cap(
@@ -613,6 +613,20 @@ class Simulation:
             provenance=dict(provenance or {}),
             velocities=self.v[order].copy(), angular_velocities=self.w[order].copy(),
         )
+
+
+def _lookup(keys, values, want):
+    """Rows of `values` (k, 3) at the `keys` (unique integers) equal to `want`; zero where
+    absent."""
+    out = np.zeros((len(want), 3))
+    if len(keys) == 0 or len(want) == 0:
+        return out
+    o = np.argsort(keys)
+    ks = keys[o]
+    pos = np.minimum(np.searchsorted(ks, want), len(ks) - 1)
+    hit = ks[pos] == want
+    out[hit] = values[o[pos[hit]]]
+    return out
 
 
 def _cap(xi, kt, mu, fn):
