@@ -21,6 +21,7 @@ Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
 reason when they are missing.
 
 Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--prep [--prep-old 88690c9]]``
+(the issue-12 figures in one run: ``--sizes 5k --quick --prep --prep-old 88690c9``)
 (LAMMPS: ``apt-get install -y lammps``; ``lmp`` must be on PATH, else only ours is timed).
 """
 

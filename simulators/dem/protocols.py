@@ -45,10 +45,14 @@ from simulators.dem.packing import Packing
 from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+ENGINE_VERSION = "numba-5"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
-# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times
+# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: the step loop in two
+# parallel phases (forces summed in another order), pour at 0.3 T_R, stiffen_exact's penalty
+# form
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
+# the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
+POUR_DT_FRACTION = 0.3
 
 
 # ------------------------------------------------------------------ helpers
@@ -416,13 +420,27 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
 
 
 def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=20,
-         progress=None):
+         dt_fraction=POUR_DT_FRACTION, progress=None):
     """Pour: grains start on a loose jittered lattice (random small velocities) and fall into
     the container at the softened stiffness with strong contact damping (restitution
     `prep_restitution`) and a weak drag `prep_drag` (1/s, default 0.01/crossing time) until
-    every grain has landed, then settle with a stronger drag (0.5/crossing time)."""
-    if sim.stiffness_scale != soft:
-        sim.set_stiffness(soft)
+    every grain has landed, then settle with a stronger drag (0.5/crossing time).
+
+    The steps are `dt_fraction` × the Rayleigh time (the simulation's own fraction restored
+    after): an impact at 1.5 m/s lasts ≈ 14 steps of 0.15 T_R at the soft moduli (Hertz, ω dt
+    = 0.23 at its largest overlap), 7 of 0.3 T_R, still far inside the leapfrog's ω dt < 2,
+    and the poured grains are damped to restitution 0.3 anyway."""
+    frac = sim.dt_fraction
+    sim.dt_fraction = dt_fraction
+    sim.set_stiffness(soft)
+    try:
+        return _pour(sim, scene, prep_restitution, prep_drag, settle_crossings, progress)
+    finally:
+        sim.dt_fraction = frac
+        sim.set_stiffness(sim.stiffness_scale)
+
+
+def _pour(sim, scene, prep_restitution, prep_drag, settle_crossings, progress):
     drag = 0.01 / _crossing_time(sim, scene) if prep_drag is None else prep_drag
     _set_damping(sim, prep_restitution, drag)
     h0 = float(np.max(sim.x[:, 2]))
