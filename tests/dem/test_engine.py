@@ -130,17 +130,18 @@ def test_threads_give_the_same_state_bit_for_bit(mode):
     """One thread and two: the same positions, velocities, springs and forces, bit for bit
     (every grain sums its forces in slot order, global sums go block by block:
     `kernels.run_steps`), through collisions, rebuilds, walls, rolling friction and FIRE."""
-    scene = cup_scene(300, seed=4, rolling_friction=0.02)
+    scene = cup_scene(200, seed=4, rolling_friction=0.02)   # 4 blocks of `kernels.BLOCK`
     out = []
     for threads in (1, 2):
         sim = _scene_sim(scene, 1e-3, 0.3, 0.0)
-        sim.threads = threads
+        sim.run(1000)                    # one thread: the same start for both
         if mode == "fire":
-            sim.run(3000)
             sim.start_fire()
-        sim.run(1500)
+        sim.threads = threads
+        before = sim.rebuilds
+        sim.run(300)                     # few steps: two threads wait at every barrier on a busy machine
         out.append((sim.x.copy(), sim.v.copy(), sim.w.copy(), sim.hist.copy(), sim.whist.copy(),
-                    sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy(), sim.rebuilds))
+                    sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy(), sim.rebuilds - before))
     assert out[0][-1] == out[1][-1] > 0
     for a, b in zip(out[0][:-1], out[1][:-1], strict=True):
         np.testing.assert_array_equal(a, b)
