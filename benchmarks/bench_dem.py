@@ -11,6 +11,10 @@ that both integrate the same packing; with ``--ranks 1 2`` (the default) also LA
 MPI ranks (``mpirun -np 2 lmp``) beside ours on two numba threads, and each engine's parallel
 speed-up. Wall and CPU seconds of each (LAMMPS' CPU from its "% CPU use" line).
 
+With ``--old COMMIT``, also our engine at that commit on one thread (this file's `run_ours` in
+a subprocess on a ``git worktree`` of it, removed after), alternately with this tree's: the
+step rate of another version in the same run.
+
 With ``--prep``, the time (wall and CPU) to prepare the default cup scene from scratch by
 ``pour`` with this tree, and with ``--prep-old COMMIT`` beside it the same call of the tree at
 that commit (a ``git worktree`` in a temporary directory, run in a subprocess, then removed),
@@ -20,7 +24,7 @@ Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
 ``../shared/bench/lammps`` beside the project root; the engine comparison is skipped with the
 reason when they are missing.
 
-Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--prep [--prep-old 88690c9]]``
+Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--old main] [--prep [--prep-old 88690c9]]``
 (the issue-12 figures in one run: ``--sizes 5k --quick --prep --prep-old 88690c9``)
 (LAMMPS: ``apt-get install -y lammps``; ``lmp`` must be on PATH, else only ours is timed).
 """
@@ -28,6 +32,7 @@ Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--prep [--prep-ol
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -124,6 +129,22 @@ def run_lammps(name, nsteps, ranks=1):
             "load": f"{l0}->{load()}", "cpu": cpu}
 
 
+OLD_SCRIPT = """
+import json, sys
+sys.path.insert(0, sys.argv[1])  # bench_dem's folder; the engine is the tree's (PYTHONPATH)
+from bench_dem import run_ours
+print(json.dumps(run_ours(sys.argv[2], int(sys.argv[3]))))
+"""
+
+
+def run_old(src, name, nsteps):
+    """`run_ours` on one thread with the engine of the tree `src` (a subprocess)."""
+    out = subprocess.run([sys.executable, "-c", OLD_SCRIPT, str(HERE), name, str(nsteps)],
+                         cwd=src, env=dict(os.environ, PYTHONPATH=str(src)), check=True,
+                         capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
 PREP_SCRIPT = """
 import json, sys, tempfile, time
 from simulators.dem import cup_scene, prepare
@@ -174,12 +195,70 @@ def prep_cups(n, sources, save=None):
     return out
 
 
+@contextlib.contextmanager
 def old_tree(commit):
-    """A `git worktree` of `commit` in a temporary directory (removed by the caller)."""
+    """A `git worktree` of `commit` in a temporary directory, removed after (None if no
+    commit)."""
+    if not commit:
+        yield None
+        return
     tmp = Path(tempfile.mkdtemp(prefix="dem-old-"))
     subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tmp / "src"), commit],
                    check=True, capture_output=True)
-    return tmp / "src"
+    try:
+        yield tmp / "src"
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "src")],
+                       capture_output=True)
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def print_row(label, r):
+    print(f"{label:10s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['cpu']:8.2f} "
+          f"{r['rate']:10.3e} {r['z']:6.3f} {r['phi']:8.4f} {r['load']:>10s}")
+
+
+def compare_engines(args, nsteps, old_src):
+    """Ours against LAMMPS at each size of `args` (and against the tree `old_src` on one
+    thread); prints the table, returns {size: (ours, lammps)} by core count."""
+    rows = {}
+    for name in args.sizes:
+        ns = nsteps if name == "5k" else max(1, nsteps // 2)  # as shared/bench/README.md
+        ours, lam = {k: None for k in args.ranks}, {k: None for k in args.ranks}
+        old = None
+        for _ in range(max(1, args.repeat)):  # alternate: both see the same machine load
+            for k in args.ranks:  # ours on k numba threads beside LAMMPS on k MPI ranks
+                o = run_ours(name, ns, threads=k)
+                ours[k] = o if ours[k] is None or o["rate"] > ours[k]["rate"] else ours[k]
+                q = None if args.no_lammps else run_lammps(name, ns, k)
+                lam[k] = q if lam[k] is None or (q and q["rate"] > lam[k]["rate"]) else lam[k]
+                if k == 1 and old_src is not None:
+                    q = run_old(old_src, name, ns)
+                    old = q if old is None or q["rate"] > old["rate"] else old
+        rows[name] = (ours, lam)
+        for k in args.ranks:
+            for label, r in ((f"numba x{k}", ours[k]), (f"lammps x{k}", lam[k])):
+                if r is None:
+                    why = "skipped" if args.no_lammps else "lmp/mpirun not found"
+                    print(f"{label:10s} {'(' + why + ')':>30s}")
+                else:
+                    print_row(label, r)
+            if lam[k] is not None:
+                o, q = ours[k], lam[k]
+                print(f"{'ratio':10s} {'':6s} {'':6s} {'':8s} {'':8s} {o['rate'] / q['rate']:9.2f}x "
+                      f"{o['z'] - q['z']:+6.3f} {o['phi'] - q['phi']:+8.4f}  (numba x{k} / lammps x{k}; "
+                      f"per CPU second {(o['n'] * o['steps'] / o['cpu']) / (q['n'] * q['steps'] / q['cpu']):.2f}x)")
+        if old is not None:
+            print_row(f"{args.old[:7]} x1", old)
+            if ours.get(1) is not None:
+                print(f"# numba x1: this tree / {args.old} {ours[1]['rate'] / old['rate']:.2f}x "
+                      f"(per CPU second {old['cpu'] / ours[1]['cpu']:.2f}x)")
+        if len(args.ranks) > 1 and args.ranks[0] == 1:
+            for k in args.ranks[1:]:
+                print(f"# parallel speed-up x{k}: numba {ours[k]['rate'] / ours[1]['rate']:.2f}x"
+                      + (f", lammps {lam[k]['rate'] / lam[1]['rate']:.2f}x"
+                         if lam[k] is not None and lam[1] is not None else ""))
+    return rows
 
 
 def print_prep(label, res):
@@ -201,6 +280,8 @@ def main(argv=None):
                     help="time the same preparation with the tree at COMMIT beside it")
     ap.add_argument("--prep-save", default=None, metavar="PATH",
                     help="keep this tree's prepared cup as an HDF5 packing")
+    ap.add_argument("--old", default=None, metavar="COMMIT",
+                    help="also time our engine at COMMIT on one thread, alternately with this tree's")
     ap.add_argument("--no-lammps", action="store_true")
     ap.add_argument("--ranks", nargs="+", type=int, default=[1, 2],
                     help="cores to time: ours on k numba threads beside LAMMPS on k MPI ranks")
@@ -212,57 +293,24 @@ def main(argv=None):
     nsteps = args.steps or (2000 if args.quick else 20000)
     print(f"# DEM benchmark: {nsteps} timed steps, NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']},"
           f" {os.cpu_count()} cores, load average {load()}")
-    rows = {}
     if not (BENCH / "in.bench").is_file():
         print(f"# engine comparison skipped: no LAMMPS fixtures in {BENCH} (set SHAKER_DAQ_BENCH)")
         args.sizes = []
     else:
         print(f"{'engine':10s} {'N':>6s} {'steps':>6s} {'wall/s':>8s} {'CPU/s':>8s} {'p-steps/s':>10s} "
               f"{'Z':>6s} {'phi_core':>8s} {'load':>10s}")
-    for name in args.sizes:
-        ns = nsteps if name == "5k" else max(1, nsteps // 2)  # as shared/bench/README.md
-        ours, lam = {k: None for k in args.ranks}, {k: None for k in args.ranks}
-        for _ in range(max(1, args.repeat)):  # alternate: both see the same machine load
-            for k in args.ranks:  # ours on k numba threads beside LAMMPS on k MPI ranks
-                o = run_ours(name, ns, threads=k)
-                ours[k] = o if ours[k] is None or o["rate"] > ours[k]["rate"] else ours[k]
-                q = None if args.no_lammps else run_lammps(name, ns, k)
-                lam[k] = q if lam[k] is None or (q and q["rate"] > lam[k]["rate"]) else lam[k]
-        rows[name] = (ours, lam)
-        for k in args.ranks:
-            for label, r in ((f"numba x{k}", ours[k]), (f"lammps x{k}", lam[k])):
-                if r is None:
-                    why = "skipped" if args.no_lammps else "lmp/mpirun not found"
-                    print(f"{label:10s} {'(' + why + ')':>30s}")
-                    continue
-                print(f"{label:10s} {r['n']:6d} {r['steps']:6d} {r['time']:8.2f} {r['cpu']:8.2f} "
-                      f"{r['rate']:10.3e} {r['z']:6.3f} {r['phi']:8.4f} {r['load']:>10s}")
-            if lam[k] is not None:
-                o, q = ours[k], lam[k]
-                print(f"{'ratio':10s} {'':6s} {'':6s} {'':8s} {'':8s} {o['rate'] / q['rate']:9.2f}x "
-                      f"{o['z'] - q['z']:+6.3f} {o['phi'] - q['phi']:+8.4f}  (numba x{k} / lammps x{k}; "
-                      f"per CPU second {(o['n'] * o['steps'] / o['cpu']) / (q['n'] * q['steps'] / q['cpu']):.2f}x)")
-        if len(args.ranks) > 1 and args.ranks[0] == 1:
-            for k in args.ranks[1:]:
-                print(f"# parallel speed-up x{k}: numba {ours[k]['rate'] / ours[1]['rate']:.2f}x"
-                      + (f", lammps {lam[k]['rate'] / lam[1]['rate']:.2f}x"
-                         if lam[k] is not None and lam[1] is not None else ""))
+    with old_tree(args.old if args.sizes else None) as old_src:
+        rows = compare_engines(args, nsteps, old_src)
     if args.prep:
         print(f"# default cup scene, {args.prep_n} grains, pour, from scratch (load {load()}); "
               f"static numbers of each packing (static_report; '-' = no velocities stored)")
         print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
               f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
-        src = old_tree(args.prep_old) if args.prep_old else None
-        try:
+        with old_tree(args.prep_old) as src:
             res = prep_cups(args.prep_n, [ROOT] + ([src] if src else []), save=args.prep_save)
-        finally:
-            if src is not None:
-                subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(src)],
-                               capture_output=True)
-                shutil.rmtree(src.parent, ignore_errors=True)
         new = res[0]
         print_prep("this", new)
-        if src is not None:
+        if args.prep_old:
             old = res[1]
             print_prep(args.prep_old[:10], old)
             print(f"{'speed-up':>10s} {old['wall'] / new['wall']:7.2f}x {old['cpu'] / new['cpu']:7.2f}x"

@@ -69,7 +69,9 @@ class Simulation:
     stiffness_scale : factor on both Young's moduli (softened preparation; see
         `set_stiffness`).
     threads : numba threads of the step loop (default `config.THREADS`, at most numba's
-        pool, ``NUMBA_NUM_THREADS``); the results are the same bit for bit for any number.
+        pool, ``NUMBA_NUM_THREADS``): 1, the single-pass loop (the fastest on one core); 2 or
+        more, the two-phase parallel loop, whose results are the same bit for bit for any
+        number ≥ 2 and differ from one thread's by round-off (`kernels.run_steps`).
     """
 
     def __init__(self, positions, radii, material, wall_material, walls, *, bodies=(),
@@ -322,12 +324,13 @@ class Simulation:
 
     # ------------------------------------------------------------------ running
     def _step_kernel(self, *args):
-        """`kernels.run_steps` on `threads` numba threads (numba's count restored after)."""
+        """`kernels.run_steps`: one thread, the single-pass loop; more, the two-phase loop on
+        `threads` numba threads (at most numba's pool; numba's count restored after)."""
         k = self._kernels()
         before = numba.get_num_threads()
         numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
-            return k.run_steps(*args)
+            return k.run_steps(*args, self.threads > 1)
         finally:
             numba.set_num_threads(before)
 

@@ -1,4 +1,4 @@
-"""Numba kernels of the DEM engine: neighbour lists, history remap and the fused step loop.
+"""Numba kernels of the DEM engine: neighbour lists, history remap and the step loops.
 
 Private: `simulators.dem.engine.Simulation` validates inputs and calls these. Layout:
 
@@ -17,7 +17,8 @@ Private: `simulators.dem.engine.Simulation` validates inputs and calls these. La
   ``bdamp``. Body 0 is the container: global damping drags grains relative to its velocity.
 - ``P`` float parameters (indices in `simulators.dem.config`).
 
-Contact law, inline (cited to `simulators.dem.contact_law`, tested there to 1e-10):
+Contact law, one definition for both step loops (`_pair_contact`, `_own_forces`; cited to
+`simulators.dem.contact_law`, tested there to 1e-10):
 Hertz F = (4/3)E*√(R*δ)δ, k_n = 2E*√(R*δ), η_n = β√(m* k_n); Mindlin k_t = 8G*√(R*δ),
 η_t = γ_t η_n; ξ rotated into the tangent plane (magnitude kept), ξ += v_t dt,
 F_t = −k_t ξ − η_t v_t, capped at μ|F_n| with ξ = −(F_t + η_t v_t)/k_t (LAMMPS ``mindlin``).
@@ -249,10 +250,375 @@ def _mindlin_coulomb(h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, kt, etat, fcrit)
     return h0, h1, h2, -kt * h0 - etat * vt0, -kt * h1 - etat * vt1, -kt * h2 - etat * vt2
 
 
+@njit(inline="always", **_JIT)
+def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w, r, m,
+                  hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll):
+    """The contact of slot s, grain i (its values passed) → j > i: Hertz with its dashpot,
+    Mindlin–Coulomb (``hist[s]`` advanced; reset when apart) and rolling resistance.
+
+    Returns (touching, force on j (3; on i the opposite), torque on i (3), torque on j (3),
+    Hertz part of F_n). The one definition of the pair force law, used by both step loops.
+    """
+    d0 = x[j, 0] - xi0
+    d1 = x[j, 1] - xi1
+    d2 = x[j, 2] - xi2
+    rj = r[j]
+    rs = ri + rj
+    dd = d0 * d0 + d1 * d1 + d2 * d2
+    if dd >= rs * rs:
+        if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
+            hist[s, 0] = 0.0
+            hist[s, 1] = 0.0
+            hist[s, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    dist = math.sqrt(dd)
+    inv = 1.0 / dist
+    n0 = d0 * inv
+    n1 = d1 * inv
+    n2 = d2 * inv
+    delta = rs - dist
+    Rs = ri * rj / rs
+    mj = m[j]
+    ms = mi * mj / (mi + mj)
+    a = math.sqrt(Rs * delta)
+    fne = 4.0 / 3.0 * Es * a * delta            # Hertz (contact_law.hertz_force)
+    kn = 2.0 * Es * a                            # tangent stiffness
+    etan = beta * math.sqrt(ms * kn)            # η_n = β √(m* k_n)
+    ai = ri - 0.5 * delta
+    aj = rj - 0.5 * delta
+    # relative velocity of j's material w.r.t. i's at the contact:
+    # v_j − v_i − (a_i ω_i + a_j ω_j) × n
+    s0 = ai * wi0 + aj * w[j, 0]
+    s1 = ai * wi1 + aj * w[j, 1]
+    s2 = ai * wi2 + aj * w[j, 2]
+    vr0 = v[j, 0] - vi0 - (s1 * n2 - s2 * n1)
+    vr1 = v[j, 1] - vi1 - (s2 * n0 - s0 * n2)
+    vr2 = v[j, 2] - vi2 - (s0 * n1 - s1 * n0)
+    vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+    vt0 = vr0 - vn * n0
+    vt1 = vr1 - vn * n1
+    vt2 = vr2 - vn * n2
+    fn = fne - etan * vn
+    h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
+        hist[s, 0], hist[s, 1], hist[s, 2], n0, n1, n2,
+        vt0, vt1, vt2, dt, 8.0 * Gs * a, gam_t * etan, mu * abs(fn))
+    hist[s, 0] = h0
+    hist[s, 1] = h1
+    hist[s, 2] = h2
+    # torques: T_i = −a_i n × F_t, T_j = −a_j n × F_t
+    c0 = n1 * ft2 - n2 * ft1
+    c1 = n2 * ft0 - n0 * ft2
+    c2 = n0 * ft1 - n1 * ft0
+    ti0 = -ai * c0
+    ti1 = -ai * c1
+    ti2 = -ai * c2
+    tj0 = -aj * c0
+    tj1 = -aj * c1
+    tj2 = -aj * c2
+    if mur > 0.0:
+        o0 = wi0 - w[j, 0]
+        o1 = wi1 - w[j, 1]
+        o2 = wi2 - w[j, 2]
+        on_ = o0 * n0 + o1 * n1 + o2 * n2
+        o0 -= on_ * n0
+        o1 -= on_ * n1
+        o2 -= on_ * n2
+        on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+        if on > 0.0:
+            mr = mur * Rs * abs(fn) / max(on, wroll)
+            ti0 -= mr * o0
+            ti1 -= mr * o1
+            ti2 -= mr * o2
+            tj0 += mr * o0
+            tj1 += mr * o1
+            tj2 += mr * o2
+    # force on j: F_n n + F_t
+    return (True, fn * n0 + ft0, fn * n1 + ft1, fn * n2 + ft2, ti0, ti1, ti2, tj0, tj1, tj2,
+            fne)
+
+
+@njit(inline="always", **_JIT)
+def _own_forces(i, b, fx, fy, fz, tx, ty, tz, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad,
+                wbody, whist, boff, bvel, P, dt, last, bsum, bwf):
+    """Add to grain i's force (fx, fy, fz) and torque (tx, ty, tz) gravity, the global drag
+    (relative to the container, body 0) and its walls (R* = r_i, m* = m_i; ``whist[i]``
+    advanced), the walls' reaction into ``bwf[b]`` and, at the last step, their Hertz forces
+    and count into ``bsum[b]``. Returns the force, the torque and the number of walls touched.
+    The one definition of the wall force law, used by both step loops."""
+    nw = wtype.shape[0]
+    Esw = P[C.E_STAR_W]
+    Gsw = P[C.G_STAR_W]
+    betaw = P[C.BETA_W]
+    gam_t = P[C.GAMMA_T]
+    muw = P[C.MU_W]
+    murw = P[C.MU_ROLL_W]
+    gglob = P[C.GLOBAL_DAMP]
+    grot = P[C.GLOBAL_DAMP_ROT]
+    wroll = P[C.ROLL_OMEGA]
+    ri = r[i]
+    mi = m[i]
+    xi0 = x[i, 0]
+    xi1 = x[i, 1]
+    xi2 = x[i, 2]
+    vi0 = v[i, 0]
+    vi1 = v[i, 1]
+    vi2 = v[i, 2]
+    wi0 = w[i, 0]
+    wi1 = w[i, 1]
+    wi2 = w[i, 2]
+    fx += mi * P[C.GX] - gglob * mi * (vi0 - bvel[0, 0])
+    fy += mi * P[C.GY] - gglob * mi * (vi1 - bvel[0, 1])
+    fz += mi * P[C.GZ] - gglob * mi * (vi2 - bvel[0, 2])
+    if grot != 0.0:
+        ii_ = 1.0 / inv_i[i]
+        tx -= grot * ii_ * wi0
+        ty -= grot * ii_ * wi1
+        tz -= grot * ii_ * wi2
+    nc = 0
+    for q in range(nw):
+        bq = wbody[q]
+        if wtype[q] == 0:
+            n0 = wnrm[q, 0]
+            n1 = wnrm[q, 1]
+            n2 = wnrm[q, 2]
+            gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
+                   + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
+        else:
+            dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
+            dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
+            rho2 = dx_ * dx_ + dy_ * dy_
+            lim = wrad[q] - ri
+            rho = 0.0
+            if lim > 0.0 and rho2 < lim * lim:
+                gap = wrad[q]  # clear of the side wall: skip the square root
+            else:
+                rho = math.sqrt(rho2)
+                gap = wrad[q] - rho
+            n0 = 1.0
+            n1 = 0.0
+            n2 = 0.0
+            if ri - gap > 0.0 and rho > 0.0:
+                n0 = -dx_ / rho
+                n1 = -dy_ / rho
+        delta = ri - gap
+        if delta <= 0.0:
+            if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
+                whist[i, q, 0] = 0.0
+                whist[i, q, 1] = 0.0
+                whist[i, q, 2] = 0.0
+            continue
+        a = math.sqrt(ri * delta)
+        fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
+        kn = 2.0 * Esw * a                          # tangent stiffness
+        etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
+        arm = ri - 0.5 * delta
+        # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
+        vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
+        vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
+        vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
+        vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+        vt0 = vr0 - vn * n0
+        vt1 = vr1 - vn * n1
+        vt2 = vr2 - vn * n2
+        fn = fne - etan * vn
+        # Mindlin history: rotate into the tangent plane, keep the magnitude
+        h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
+            whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
+            vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
+        whist[i, q, 0] = h0
+        whist[i, q, 1] = h1
+        whist[i, q, 2] = h2
+        F0 = fn * n0 + ft0
+        F1 = fn * n1 + ft1
+        F2 = fn * n2 + ft2
+        fx += F0
+        fy += F1
+        fz += F2
+        bwf[b, q, 0] -= F0
+        bwf[b, q, 1] -= F1
+        bwf[b, q, 2] -= F2
+        # torque on the grain: (−arm n) × F_t
+        tx -= arm * (n1 * ft2 - n2 * ft1)
+        ty -= arm * (n2 * ft0 - n0 * ft2)
+        tz -= arm * (n0 * ft1 - n1 * ft0)
+        if murw > 0.0:
+            # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
+            # regularised below ω_c (viscous there: no chatter in explicit steps)
+            wn = wi0 * n0 + wi1 * n1 + wi2 * n2
+            o0 = wi0 - wn * n0
+            o1 = wi1 - wn * n1
+            o2 = wi2 - wn * n2
+            on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+            if on > 0.0:
+                mr = murw * ri * abs(fn) / max(on, wroll)
+                tx -= mr * o0
+                ty -= mr * o1
+                tz -= mr * o2
+        nc += 1
+        if last:
+            bsum[b, _S_FSUM] += fne
+            bsum[b, _S_NCONT] += 1.0
+    return fx, fy, fz, tx, ty, tz, nc
+
+
+@njit(inline="always", **_JIT)
+def _kick_drift(i, b, fx, fy, fz, tx, ty, tz, lonely, x, v, w, m, inv_m, inv_i, x0, dt, kick,
+                alpha, cv, cw, fon, local_damp, last, fout, bsum):
+    """Grain i, its force and torque complete: kick (½ + ½), FIRE's mixing or Cundall's local
+    damping, drift; its terms of FIRE's sums and (at the last step, with ``fout[i]``) of the
+    diagnostics into ``bsum[b]`` (``lonely``: it touched nothing)."""
+    mi = m[i]
+    vi0 = v[i, 0]
+    vi1 = v[i, 1]
+    vi2 = v[i, 2]
+    wi0 = w[i, 0]
+    wi1 = w[i, 1]
+    wi2 = w[i, 2]
+    im = inv_m[i]
+    ii = inv_i[i]
+    if last:
+        # full-step velocities for the diagnostics: v(n) = v(n − ½) + ½ dt a(n)
+        hk = kick - 0.5 * dt
+        hv0 = vi0 + hk * fx * im
+        hv1 = vi1 + hk * fy * im
+        hv2 = vi2 + hk * fz * im
+        hw0 = wi0 + hk * tx * ii
+        hw1 = wi1 + hk * ty * ii
+        hw2 = wi2 + hk * tz * ii
+        sp = hv0 * hv0 + hv1 * hv1 + hv2 * hv2
+        bsum[b, _S_KE] += 0.5 * mi * sp
+        bsum[b, _S_KER] += 0.5 / ii * (hw0 * hw0 + hw1 * hw1 + hw2 * hw2)
+        bsum[b, _S_VMAX] = max(bsum[b, _S_VMAX], sp)
+        bsum[b, _S_FMAX] = max(bsum[b, _S_FMAX], fx * fx + fy * fy + fz * fz)
+        if lonely:
+            bsum[b, _S_LONELY] += 1.0
+        fout[i, 0] = fx
+        fout[i, 1] = fy
+        fout[i, 2] = fz
+        fout[i, 3] = tx
+        fout[i, 4] = ty
+        fout[i, 5] = tz
+    if local_damp:
+        # Cundall's local damping: each component's force reduced by α|F| against
+        # its velocity (no drag on steady motion, none at rest)
+        fx -= alpha * abs(fx) * ((vi0 > 0.0) - (vi0 < 0.0))
+        fy -= alpha * abs(fy) * ((vi1 > 0.0) - (vi1 < 0.0))
+        fz -= alpha * abs(fz) * ((vi2 > 0.0) - (vi2 < 0.0))
+        tx -= alpha * abs(tx) * ((wi0 > 0.0) - (wi0 < 0.0))
+        ty -= alpha * abs(ty) * ((wi1 > 0.0) - (wi1 < 0.0))
+        tz -= alpha * abs(tz) * ((wi2 > 0.0) - (wi2 < 0.0))
+    vi0 += kick * fx * im
+    vi1 += kick * fy * im
+    vi2 += kick * fz * im
+    wi0 += kick * tx * ii
+    wi1 += kick * ty * ii
+    wi2 += kick * tz * ii
+    if fon:
+        bsum[b, _S_PW] += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
+        bsum[b, _S_SV] += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
+        bsum[b, _S_SF] += fx * fx + fy * fy + fz * fz
+        bsum[b, _S_SW] += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
+        bsum[b, _S_ST] += tx * tx + ty * ty + tz * tz
+        a1 = 1.0 - alpha
+        vi0 = a1 * vi0 + alpha * cv * fx
+        vi1 = a1 * vi1 + alpha * cv * fy
+        vi2 = a1 * vi2 + alpha * cv * fz
+        wi0 = a1 * wi0 + alpha * cw * tx
+        wi1 = a1 * wi1 + alpha * cw * ty
+        wi2 = a1 * wi2 + alpha * cw * tz
+    v[i, 0] = vi0
+    v[i, 1] = vi1
+    v[i, 2] = vi2
+    w[i, 0] = wi0
+    w[i, 1] = wi1
+    w[i, 2] = wi2
+    xi0 = x[i, 0] + dt * vi0
+    xi1 = x[i, 1] + dt * vi1
+    xi2 = x[i, 2] + dt * vi2
+    x[i, 0] = xi0
+    x[i, 1] = xi1
+    x[i, 2] = xi2
+    e0 = xi0 - x0[i, 0]
+    e1 = xi1 - x0[i, 1]
+    e2 = xi2 - x0[i, 2]
+    bsum[b, _S_DMAX] = max(bsum[b, _S_DMAX], e0 * e0 + e1 * e1 + e2 * e2)
+
+
+@njit(**_JIT)
+def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt, wnrm,
+                 wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon, local_damp,
+                 last, fout, bsum, bwf):
+    """One step in a single pass over the grains (one thread): grain i's own forces
+    (`_own_forces`) and its row's pairs (`_pair_contact`; the forces on j > i accumulated in
+    ``f``, ``t``), then i is complete and moved (`_kick_drift`); ``f[i]``, ``t[i]`` reset.
+    The sums go to ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block)."""
+    n = x.shape[0]
+    Es = P[C.E_STAR]
+    Gs = P[C.G_STAR]
+    beta = P[C.BETA]
+    gam_t = P[C.GAMMA_T]
+    mu = P[C.MU]
+    mur = P[C.MU_ROLL]
+    wroll = P[C.ROLL_OMEGA]
+    bsum[0, :] = 0.0
+    bwf[0, :, :] = 0.0
+    if last:
+        for i in range(n):
+            fout[i, 0] = 0.0  # column 0 counts contacts until grain i is complete
+    for i in range(n):
+        fx, fy, fz, tx, ty, tz, nc = _own_forces(
+            i, 0, f[i, 0], f[i, 1], f[i, 2], t[i, 0], t[i, 1], t[i, 2], x, v, w, r, m, inv_i,
+            wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, last, bsum, bwf)
+        ri = r[i]
+        mi = m[i]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        wi0 = w[i, 0]
+        wi1 = w[i, 1]
+        wi2 = w[i, 2]
+        for s in range(off[i], off[i + 1]):
+            j = nbr[s]
+            touch, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
+                s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w, r, m,
+                hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+            if not touch:
+                continue
+            fx -= F0
+            fy -= F1
+            fz -= F2
+            tx += ti0
+            ty += ti1
+            tz += ti2
+            f[j, 0] += F0
+            f[j, 1] += F1
+            f[j, 2] += F2
+            t[j, 0] += tj0
+            t[j, 1] += tj1
+            t[j, 2] += tj2
+            nc += 1
+            if last:
+                bsum[0, _S_FSUM] += fne
+                bsum[0, _S_NCONT] += 1.0
+                fout[j, 0] += 1.0
+        lonely = last and nc == 0 and fout[i, 0] == 0.0
+        _kick_drift(i, 0, fx, fy, fz, tx, ty, tz, lonely, x, v, w, m, inv_m, inv_i, x0, dt,
+                    kick, alpha, cv, cw, fon, local_damp, last, fout, bsum)
+        f[i, 0] = 0.0
+        f[i, 1] = 0.0
+        f[i, 2] = 0.0
+        t[i, 0] = 0.0
+        t[i, 1] = 0.0
+        t[i, 2] = 0.0
+
+
 @njit(**_JIT)
 def reverse_list(off, nbr):
     """The transpose of the half list (CSR): for each grain j, the slots s (ascending) of the
-    rows i < j that hold j — where `run_steps` gathers the forces on j."""
+    rows i < j that hold j — where `_grain_step` gathers the forces on j."""
     n = off.shape[0] - 1
     roff = np.zeros(n + 1, np.int64)
     for s in range(nbr.shape[0]):
@@ -271,10 +637,11 @@ def reverse_list(off, nbr):
 
 @njit(parallel=True, **_JIT)
 def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last):
-    """Phase 1 of a step: every contact of the half list, in parallel over blocks of ``BLOCK``
-    rows. Slot s (i → j) gets the force on j ``sf[s, :3]`` (on i the opposite), the torques on
-    i ``sf[s, 3:6]`` and on j ``sf[s, 6:9]``, ``act[s]`` 1 if touching; its Mindlin history is
-    advanced. At the last step ``bpair[b]`` gets the block's sum of Hertz forces and count."""
+    """Phase 1 of a two-phase step: every contact of the half list (`_pair_contact`), in
+    parallel over blocks of ``BLOCK`` rows. Slot s (i → j) gets the force on j ``sf[s, :3]``
+    (on i the opposite), the torques on i ``sf[s, 3:6]`` and on j ``sf[s, 6:9]``, ``act[s]``
+    1 if touching. At the last step ``bpair[b]`` gets the block's sum of Hertz forces and
+    count."""
     n = x.shape[0]
     Es = P[C.E_STAR]
     Gs = P[C.G_STAR]
@@ -299,86 +666,15 @@ def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, las
             wi1 = w[i, 1]
             wi2 = w[i, 2]
             for s in range(off[i], off[i + 1]):
-                j = nbr[s]
-                d0 = x[j, 0] - xi0
-                d1 = x[j, 1] - xi1
-                d2 = x[j, 2] - xi2
-                rj = r[j]
-                rs = ri + rj
-                dd = d0 * d0 + d1 * d1 + d2 * d2
-                if dd >= rs * rs:
-                    act[s] = 0
-                    if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
-                        hist[s, 0] = 0.0
-                        hist[s, 1] = 0.0
-                        hist[s, 2] = 0.0
+                touch, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
+                    s, nbr[s], ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w,
+                    r, m, hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+                act[s] = touch
+                if not touch:
                     continue
-                act[s] = 1
-                dist = math.sqrt(dd)
-                inv = 1.0 / dist
-                n0 = d0 * inv
-                n1 = d1 * inv
-                n2 = d2 * inv
-                delta = rs - dist
-                Rs = ri * rj / rs
-                mj = m[j]
-                ms = mi * mj / (mi + mj)
-                a = math.sqrt(Rs * delta)
-                fne = 4.0 / 3.0 * Es * a * delta            # Hertz (contact_law.hertz_force)
-                kn = 2.0 * Es * a                            # tangent stiffness
-                etan = beta * math.sqrt(ms * kn)            # η_n = β √(m* k_n)
-                ai = ri - 0.5 * delta
-                aj = rj - 0.5 * delta
-                # relative velocity of j's material w.r.t. i's at the contact:
-                # v_j − v_i − (a_i ω_i + a_j ω_j) × n
-                s0 = ai * wi0 + aj * w[j, 0]
-                s1 = ai * wi1 + aj * w[j, 1]
-                s2 = ai * wi2 + aj * w[j, 2]
-                vr0 = v[j, 0] - vi0 - (s1 * n2 - s2 * n1)
-                vr1 = v[j, 1] - vi1 - (s2 * n0 - s0 * n2)
-                vr2 = v[j, 2] - vi2 - (s0 * n1 - s1 * n0)
-                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-                vt0 = vr0 - vn * n0
-                vt1 = vr1 - vn * n1
-                vt2 = vr2 - vn * n2
-                fn = fne - etan * vn
-                h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
-                    hist[s, 0], hist[s, 1], hist[s, 2], n0, n1, n2,
-                    vt0, vt1, vt2, dt, 8.0 * Gs * a, gam_t * etan, mu * abs(fn))
-                hist[s, 0] = h0
-                hist[s, 1] = h1
-                hist[s, 2] = h2
-                # force on j: F_n n + F_t; on i the opposite
-                sf[s, 0] = fn * n0 + ft0
-                sf[s, 1] = fn * n1 + ft1
-                sf[s, 2] = fn * n2 + ft2
-                # torques: T_i = −a_i n × F_t, T_j = −a_j n × F_t
-                c0 = n1 * ft2 - n2 * ft1
-                c1 = n2 * ft0 - n0 * ft2
-                c2 = n0 * ft1 - n1 * ft0
-                ti0 = -ai * c0
-                ti1 = -ai * c1
-                ti2 = -ai * c2
-                tj0 = -aj * c0
-                tj1 = -aj * c1
-                tj2 = -aj * c2
-                if mur > 0.0:
-                    o0 = wi0 - w[j, 0]
-                    o1 = wi1 - w[j, 1]
-                    o2 = wi2 - w[j, 2]
-                    on_ = o0 * n0 + o1 * n1 + o2 * n2
-                    o0 -= on_ * n0
-                    o1 -= on_ * n1
-                    o2 -= on_ * n2
-                    on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
-                    if on > 0.0:
-                        mr = mur * Rs * abs(fn) / max(on, wroll)
-                        ti0 -= mr * o0
-                        ti1 -= mr * o1
-                        ti2 -= mr * o2
-                        tj0 += mr * o0
-                        tj1 += mr * o1
-                        tj2 += mr * o2
+                sf[s, 0] = F0
+                sf[s, 1] = F1
+                sf[s, 2] = F2
                 sf[s, 3] = ti0
                 sf[s, 4] = ti1
                 sf[s, 5] = ti2
@@ -396,156 +692,20 @@ def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, las
 def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
                 wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
                 fon, local_damp, last, fout, bsum, bwf):
-    """Phase 2 of a step, in parallel over blocks of ``BLOCK`` grains: each grain's walls, its
-    pair forces gathered from its own row and its reverse list (`reverse_list`) in slot order,
-    gravity and drag, then the kick and drift (and FIRE's mixing). Per block: ``bsum[b]`` the
-    sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the force on each wall."""
+    """Phase 2 of a two-phase step, in parallel over blocks of ``BLOCK`` grains: each grain's
+    own forces (`_own_forces`), its pair forces gathered from its own row and its reverse list
+    (`reverse_list`) in slot order, then the kick and drift (`_kick_drift`). Per block:
+    ``bsum[b]`` the sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the force on
+    each wall."""
     n = x.shape[0]
-    nw = wtype.shape[0]
-    Esw = P[C.E_STAR_W]
-    Gsw = P[C.G_STAR_W]
-    betaw = P[C.BETA_W]
-    gam_t = P[C.GAMMA_T]
-    muw = P[C.MU_W]
-    murw = P[C.MU_ROLL_W]
-    gglob = P[C.GLOBAL_DAMP]
-    grot = P[C.GLOBAL_DAMP_ROT]
-    gx = P[C.GX]
-    gy = P[C.GY]
-    gz = P[C.GZ]
-    wroll = P[C.ROLL_OMEGA]
-    cvx = bvel[0, 0]
-    cvy = bvel[0, 1]
-    cvz = bvel[0, 2]
     for b in prange(nblk):
-        pw = 0.0
-        sv = 0.0
-        sff = 0.0
-        sw = 0.0
-        st = 0.0
-        ke = 0.0
-        ker = 0.0
-        fmax = 0.0
-        vmax = 0.0
-        dmax2 = 0.0
-        lonely = 0.0
-        fsum = 0.0
-        ncont = 0.0
-        for q in range(nw):
-            bwf[b, q, 0] = 0.0
-            bwf[b, q, 1] = 0.0
-            bwf[b, q, 2] = 0.0
+        bsum[b, :] = 0.0
+        bwf[b, :, :] = 0.0
         for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
-            ri = r[i]
-            mi = m[i]
-            xi0 = x[i, 0]
-            xi1 = x[i, 1]
-            xi2 = x[i, 2]
-            vi0 = v[i, 0]
-            vi1 = v[i, 1]
-            vi2 = v[i, 2]
-            wi0 = w[i, 0]
-            wi1 = w[i, 1]
-            wi2 = w[i, 2]
-            nc = 0
-            # gravity and global drag
-            fx = mi * gx - gglob * mi * (vi0 - cvx)
-            fy = mi * gy - gglob * mi * (vi1 - cvy)
-            fz = mi * gz - gglob * mi * (vi2 - cvz)
-            if grot != 0.0:
-                ii_ = 1.0 / inv_i[i]
-                tx = -grot * ii_ * wi0
-                ty = -grot * ii_ * wi1
-                tz = -grot * ii_ * wi2
-            else:
-                tx = 0.0
-                ty = 0.0
-                tz = 0.0
-            # ---------------- walls (R* = r_i, m* = m_i)
-            for q in range(nw):
-                bq = wbody[q]
-                if wtype[q] == 0:
-                    n0 = wnrm[q, 0]
-                    n1 = wnrm[q, 1]
-                    n2 = wnrm[q, 2]
-                    gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
-                           + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
-                else:
-                    dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
-                    dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
-                    rho2 = dx_ * dx_ + dy_ * dy_
-                    lim = wrad[q] - ri
-                    rho = 0.0
-                    if lim > 0.0 and rho2 < lim * lim:
-                        gap = wrad[q]  # clear of the side wall: skip the square root
-                    else:
-                        rho = math.sqrt(rho2)
-                        gap = wrad[q] - rho
-                    n0 = 1.0
-                    n1 = 0.0
-                    n2 = 0.0
-                    if ri - gap > 0.0 and rho > 0.0:
-                        n0 = -dx_ / rho
-                        n1 = -dy_ / rho
-                delta = ri - gap
-                if delta <= 0.0:
-                    if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
-                        whist[i, q, 0] = 0.0
-                        whist[i, q, 1] = 0.0
-                        whist[i, q, 2] = 0.0
-                    continue
-                a = math.sqrt(ri * delta)
-                fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
-                kn = 2.0 * Esw * a                          # tangent stiffness
-                etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
-                arm = ri - 0.5 * delta
-                # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
-                vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
-                vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
-                vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
-                vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-                vt0 = vr0 - vn * n0
-                vt1 = vr1 - vn * n1
-                vt2 = vr2 - vn * n2
-                fn = fne - etan * vn
-                # Mindlin history: rotate into the tangent plane, keep the magnitude
-                h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
-                    whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
-                    vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
-                whist[i, q, 0] = h0
-                whist[i, q, 1] = h1
-                whist[i, q, 2] = h2
-                F0 = fn * n0 + ft0
-                F1 = fn * n1 + ft1
-                F2 = fn * n2 + ft2
-                fx += F0
-                fy += F1
-                fz += F2
-                bwf[b, q, 0] -= F0
-                bwf[b, q, 1] -= F1
-                bwf[b, q, 2] -= F2
-                # torque on the grain: (−arm n) × F_t
-                tx -= arm * (n1 * ft2 - n2 * ft1)
-                ty -= arm * (n2 * ft0 - n0 * ft2)
-                tz -= arm * (n0 * ft1 - n1 * ft0)
-                if murw > 0.0:
-                    # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
-                    # regularised below ω_c (viscous there: no chatter in explicit steps)
-                    wn = wi0 * n0 + wi1 * n1 + wi2 * n2
-                    o0 = wi0 - wn * n0
-                    o1 = wi1 - wn * n1
-                    o2 = wi2 - wn * n2
-                    on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
-                    if on > 0.0:
-                        mr = murw * ri * abs(fn) / max(on, wroll)
-                        tx -= mr * o0
-                        ty -= mr * o1
-                        tz -= mr * o2
-                nc += 1
-                if last:
-                    fsum += fne
-                    ncont += 1.0
-            # ---------------- pairs: i's own row (i → j), then the rows k < i that hold i
+            fx, fy, fz, tx, ty, tz, nc = _own_forces(
+                i, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x, v, w, r, m, inv_i, wtype, wpt, wnrm,
+                wrad, wbody, whist, boff, bvel, P, dt, last, bsum, bwf)
+            # pairs: i's own row (i → j), then the rows k < i that hold i
             for s in range(off[i], off[i + 1]):
                 if act[s]:
                     fx -= sf[s, 0]
@@ -565,107 +725,28 @@ def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act
                     ty += sf[s, 7]
                     tz += sf[s, 8]
                     nc += 1
-            # ---------------- i is complete: kick (½ + ½), drift
-            im = inv_m[i]
-            ii = inv_i[i]
-            if last:
-                # full-step velocities for the diagnostics: v(n) = v(n − ½) + ½ dt a(n)
-                hk = kick - 0.5 * dt
-                hv0 = vi0 + hk * fx * im
-                hv1 = vi1 + hk * fy * im
-                hv2 = vi2 + hk * fz * im
-                hw0 = wi0 + hk * tx * ii
-                hw1 = wi1 + hk * ty * ii
-                hw2 = wi2 + hk * tz * ii
-                sp = hv0 * hv0 + hv1 * hv1 + hv2 * hv2
-                ke += 0.5 * mi * sp
-                ker += 0.5 / ii * (hw0 * hw0 + hw1 * hw1 + hw2 * hw2)
-                if sp > vmax:
-                    vmax = sp
-                ff = fx * fx + fy * fy + fz * fz
-                if ff > fmax:
-                    fmax = ff
-                if nc == 0:
-                    lonely += 1.0
-                fout[i, 0] = fx
-                fout[i, 1] = fy
-                fout[i, 2] = fz
-                fout[i, 3] = tx
-                fout[i, 4] = ty
-                fout[i, 5] = tz
-            if local_damp:
-                # Cundall's local damping: each component's force reduced by α|F| against
-                # its velocity (no drag on steady motion, none at rest)
-                fx -= alpha * abs(fx) * ((vi0 > 0.0) - (vi0 < 0.0))
-                fy -= alpha * abs(fy) * ((vi1 > 0.0) - (vi1 < 0.0))
-                fz -= alpha * abs(fz) * ((vi2 > 0.0) - (vi2 < 0.0))
-                tx -= alpha * abs(tx) * ((wi0 > 0.0) - (wi0 < 0.0))
-                ty -= alpha * abs(ty) * ((wi1 > 0.0) - (wi1 < 0.0))
-                tz -= alpha * abs(tz) * ((wi2 > 0.0) - (wi2 < 0.0))
-            vi0 += kick * fx * im
-            vi1 += kick * fy * im
-            vi2 += kick * fz * im
-            wi0 += kick * tx * ii
-            wi1 += kick * ty * ii
-            wi2 += kick * tz * ii
-            if fon:
-                pw += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
-                sv += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
-                sff += fx * fx + fy * fy + fz * fz
-                sw += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
-                st += tx * tx + ty * ty + tz * tz
-                a1 = 1.0 - alpha
-                vi0 = a1 * vi0 + alpha * cv * fx
-                vi1 = a1 * vi1 + alpha * cv * fy
-                vi2 = a1 * vi2 + alpha * cv * fz
-                wi0 = a1 * wi0 + alpha * cw * tx
-                wi1 = a1 * wi1 + alpha * cw * ty
-                wi2 = a1 * wi2 + alpha * cw * tz
-            v[i, 0] = vi0
-            v[i, 1] = vi1
-            v[i, 2] = vi2
-            w[i, 0] = wi0
-            w[i, 1] = wi1
-            w[i, 2] = wi2
-            xi0 += dt * vi0
-            xi1 += dt * vi1
-            xi2 += dt * vi2
-            x[i, 0] = xi0
-            x[i, 1] = xi1
-            x[i, 2] = xi2
-            e0 = xi0 - x0[i, 0]
-            e1 = xi1 - x0[i, 1]
-            e2 = xi2 - x0[i, 2]
-            e = e0 * e0 + e1 * e1 + e2 * e2
-            if e > dmax2:
-                dmax2 = e
-        bsum[b, _S_PW] = pw
-        bsum[b, _S_SV] = sv
-        bsum[b, _S_SF] = sff
-        bsum[b, _S_SW] = sw
-        bsum[b, _S_ST] = st
-        bsum[b, _S_KE] = ke
-        bsum[b, _S_KER] = ker
-        bsum[b, _S_FMAX] = fmax
-        bsum[b, _S_VMAX] = vmax
-        bsum[b, _S_DMAX] = dmax2
-        bsum[b, _S_LONELY] = lonely
-        bsum[b, _S_FSUM] = fsum
-        bsum[b, _S_NCONT] = ncont
+            _kick_drift(i, b, fx, fy, fz, tx, ty, tz, last and nc == 0, x, v, w, m, inv_m,
+                        inv_i, x0, dt, kick, alpha, cv, cw, fon, local_damp, last, fout, bsum)
 
 
 @njit(**_JIT)
 def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire):
-    """Advance `nsteps` velocity-Verlet steps (pair forces, then walls, gathering and
-    integration; each phase parallel over blocks of grains, `_pair_forces` and `_grain_step`).
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, two_phase):
+    """Advance `nsteps` velocity-Verlet steps.
 
-    The result does not depend on the number of threads, bit for bit: every grain sums its
-    forces in the same order (its walls, its own row's slots, its reverse list's slots), and
-    the global sums (FIRE's power and norms, the diagnostics, the wall forces) are summed per
-    block of ``BLOCK`` grains, then over the blocks in order. `f` and `t` are unused (kept
-    zero). Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
+    With ``two_phase`` False, each step is a single pass over the grains (`_single_pass`: the
+    fastest on one core); with True, two numba-parallel phases, the pair forces per slot
+    (`_pair_forces`), then per grain its walls, the gathering and the integration
+    (`_grain_step`), with a result that does not depend on the number of threads, bit for
+    bit: every grain sums its forces in the same order (its walls, its own row's slots, its
+    reverse list's slots), and the global sums (FIRE's power and norms, the diagnostics, the
+    wall forces) are summed per block of ``BLOCK`` grains, then over the blocks in order. The
+    two loops share the contact laws (`_pair_contact`, `_own_forces`) and the integration
+    (`_kick_drift`) and differ only by round-off (the order of the sums). ``f`` and ``t`` are
+    the single pass's accumulators (zero between steps).
+
+    Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
     0 kinetic energy (full step), 1 max unbalanced force |F_i| over grains, 2 sum of contact
     normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
     the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
@@ -698,19 +779,29 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     alpha = fire[1]
     cv = fire[5]
     cw = fire[6]
-    nblk = (n + BLOCK - 1) // BLOCK
+    nblk = (n + BLOCK - 1) // BLOCK if two_phase else 1
     bsum = np.zeros((nblk, _S_LEN))
     bwf = np.zeros((nblk, nw, 3))
     bpair = np.zeros((nblk, 2))
-    roff, rslot = reverse_list(off, nbr)
-    sf = np.empty((nbr.shape[0], 9))
-    act = np.zeros(nbr.shape[0], np.uint8)
+    cap = nbr.shape[0] if two_phase else 0
+    sf = np.empty((cap, 9))
+    act = np.zeros(cap, np.uint8)
+    if two_phase:
+        roff, rslot = reverse_list(off, nbr)
+    else:
+        roff = np.zeros(1, np.int64)
+        rslot = np.zeros(0, np.int64)
     for step in range(nsteps):
         last = step == nsteps - 1
-        _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last)
-        _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
-                    wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv,
-                    cw, fon, local_damp, last, fout, bsum, bwf)
+        if two_phase:
+            _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last)
+            _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
+                        wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha,
+                        cv, cw, fon, local_damp, last, fout, bsum, bwf)
+        else:
+            _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt,
+                         wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon,
+                         local_damp, last, fout, bsum, bwf)
         # ---------------- the global sums, block by block in order (deterministic)
         for k in range(_S_LEN):
             diag_acc = 0.0
@@ -800,10 +891,11 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             hist = remap_history(off, nbr, hist, off2, nbr2)
             off = off2
             nbr = nbr2
-            roff, rslot = reverse_list(off, nbr)
-            if nbr.shape[0] > sf.shape[0]:
-                sf = np.empty((nbr.shape[0] + nbr.shape[0] // 4, 9))
-                act = np.zeros(sf.shape[0], np.uint8)
+            if two_phase:
+                roff, rslot = reverse_list(off, nbr)
+                if nbr.shape[0] > sf.shape[0]:
+                    sf = np.empty((nbr.shape[0] + nbr.shape[0] // 4, 9))
+                    act = np.zeros(sf.shape[0], np.uint8)
             for i in range(n):
                 x0[i, 0] = x[i, 0]
                 x0[i, 1] = x[i, 1]
@@ -815,6 +907,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
         fire[5] = cv
         fire[6] = cw
     return off, nbr, hist, rebuilds
+
+
 
 
 @njit(**_JIT)

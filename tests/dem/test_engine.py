@@ -124,24 +124,47 @@ def test_bad_input():
         Simulation([[0, 0, 0]], [1e-3], MAT, WALL, [], damping={"restitution": 0.0})
 
 
-@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="numba's pool has one thread")
+def _run_on(threads, mode, nsteps=300):
+    """A 200-grain cup (4 blocks of `kernels.BLOCK`, rolling friction) poured 3 000 steps on one
+    thread (the same start for every count), then `nsteps` steps of `mode` on `threads`:
+    the state (positions, velocities, springs, forces, diagnostics, wall forces) and the
+    number of rebuilds."""
+    sim = _scene_sim(cup_scene(200, seed=4, rolling_friction=0.02), 1e-3, 0.3, 0.0)
+    sim.run(3000)                        # falling and landing: collisions, walls
+    if mode == "fire":
+        sim.start_fire()
+    sim.threads = threads
+    before = sim.rebuilds
+    sim.run(nsteps)                      # few steps: threads wait at every barrier on a busy machine
+    return ((sim.x.copy(), sim.v.copy(), sim.w.copy(), sim.hist.copy(), sim.whist.copy(),
+             sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy()), sim.rebuilds - before)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 3,
+                    reason="numba's pool has fewer than 3 threads (tests/conftest.py sets 3)")
 @pytest.mark.parametrize("mode", ["dynamics", "fire"])
-def test_threads_give_the_same_state_bit_for_bit(mode):
-    """One thread and two: the same positions, velocities, springs and forces, bit for bit
-    (every grain sums its forces in slot order, global sums go block by block:
-    `kernels.run_steps`), through collisions, rebuilds, walls, rolling friction and FIRE."""
-    scene = cup_scene(200, seed=4, rolling_friction=0.02)   # 4 blocks of `kernels.BLOCK`
-    out = []
-    for threads in (1, 2):
-        sim = _scene_sim(scene, 1e-3, 0.3, 0.0)
-        sim.run(1000)                    # one thread: the same start for both
-        if mode == "fire":
-            sim.start_fire()
-        sim.threads = threads
-        before = sim.rebuilds
-        sim.run(300)                     # few steps: two threads wait at every barrier on a busy machine
-        out.append((sim.x.copy(), sim.v.copy(), sim.w.copy(), sim.hist.copy(), sim.whist.copy(),
-                    sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy(), sim.rebuilds - before))
-    assert out[0][-1] == out[1][-1] > 0
-    for a, b in zip(out[0][:-1], out[1][:-1], strict=True):
-        np.testing.assert_array_equal(a, b)
+def test_two_phase_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
+    """The two-phase loop on two threads and on three: the same state bit for bit (every grain
+    sums its forces in slot order, global sums go block by block: `kernels.run_steps`),
+    through collisions, rebuilds, walls, rolling friction and FIRE."""
+    (a, na), (b, nb) = _run_on(2, mode), _run_on(3, mode)
+    assert na == nb > 0
+    for p, q in zip(a, b, strict=True):
+        np.testing.assert_array_equal(p, q)
+
+
+# largest difference between one thread and two, relative to each array's largest entry,
+# over 300 steps; measured: dynamics 6.7e-16 (forces), FIRE 3.9e-13 (springs; FIRE's global
+# norms mix every grain's round-off into each velocity)
+ROUNDOFF = {"dynamics": 5e-15, "fire": 3e-12}
+
+
+@pytest.mark.parametrize("mode", ["dynamics", "fire"])
+def test_single_pass_and_two_phase_agree_to_roundoff(mode):
+    """One thread (the single-pass loop) and two (the two-phase loop) from a common start:
+    the same contact laws and integration, forces summed in another order, so the states
+    agree to round-off (`ROUNDOFF`) and are not the same bit for bit (two loops ran)."""
+    (a, na), (b, nb) = _run_on(1, mode), _run_on(2, mode)
+    assert na == nb > 0
+    rel = [np.max(np.abs(p - q)) / max(np.max(np.abs(p)), 1e-300) for p, q in zip(a, b, strict=True)]
+    assert 0.0 < max(rel) < ROUNDOFF[mode], rel
