@@ -72,8 +72,6 @@ def core_stats(x, r, L, n_contacts_per_grain):
 
 
 def run_ours(name, nsteps, threads=1):
-    import numba
-
     from simulators.dem import contact_law as law
     from simulators.dem.detect import box_walls
     from simulators.dem.engine import Simulation
@@ -86,13 +84,12 @@ def run_ours(name, nsteps, threads=1):
                      box_walls(L, L), damping={"restitution": E_REST}, velocities=a["v"],
                      angular_velocities=a["omega"], dt_fraction=0.15, skin=0.1 * 2 * R)
     assert abs(sim.dt - 0.15 * law.rayleigh_time(R, RHO, E, NU)) < 1e-18
-    numba.set_num_threads(threads)
+    sim.threads = threads  # 1: the single-pass loop, ≥ 2: the two-phase one (an older tree: unused)
     sim.run(1000)  # warm-up (and compilation, if not cached)
     l0 = load()
     c0 = time.process_time()
     t = sim.timed_run(nsteps)
     cpu = time.process_time() - c0
-    numba.set_num_threads(1)
     n = len(sim.r)
     pk = sim.to_packing()
     cn = np.zeros(n)

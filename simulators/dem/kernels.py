@@ -251,26 +251,20 @@ def _mindlin_coulomb(h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, kt, etat, fcrit)
 
 
 @njit(inline="always", **_JIT)
-def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w, r, m,
-                  hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll):
-    """The contact of slot s, grain i (its values passed) → j > i: Hertz with its dashpot,
-    Mindlin–Coulomb (``hist[s]`` advanced; reset when apart) and rolling resistance.
+def _pair_contact(ri, rj, mi, mj, d0, d1, d2, vi0, vi1, vi2, vj0, vj1, vj2, wi0, wi1, wi2,
+                  wj0, wj1, wj2, h0, h1, h2, dt, Es, Gs, beta, gam_t, mu, mur, wroll):
+    """The contact of grains i → j (``d`` = x_j − x_i; their radii, masses, velocities,
+    angular velocities and the Mindlin history ``h`` of the pair): Hertz with its dashpot,
+    Mindlin–Coulomb and rolling resistance, the one definition of the pair force law for
+    both step loops (scalars only: array arguments of an inlined function cost reference
+    counts at every call).
 
-    Returns (touching, force on j (3; on i the opposite), torque on i (3), torque on j (3),
-    Hertz part of F_n). The one definition of the pair force law, used by both step loops.
-    """
-    d0 = x[j, 0] - xi0
-    d1 = x[j, 1] - xi1
-    d2 = x[j, 2] - xi2
-    rj = r[j]
+    Returns (touching, the new history (3; zero when apart), force on j (3; on i the
+    opposite), torque on i (3), torque on j (3), Hertz part of F_n)."""
     rs = ri + rj
     dd = d0 * d0 + d1 * d1 + d2 * d2
     if dd >= rs * rs:
-        if hist[s, 0] != 0.0 or hist[s, 1] != 0.0 or hist[s, 2] != 0.0:
-            hist[s, 0] = 0.0
-            hist[s, 1] = 0.0
-            hist[s, 2] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        return (False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     dist = math.sqrt(dd)
     inv = 1.0 / dist
     n0 = d0 * inv
@@ -278,7 +272,6 @@ def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, 
     n2 = d2 * inv
     delta = rs - dist
     Rs = ri * rj / rs
-    mj = m[j]
     ms = mi * mj / (mi + mj)
     a = math.sqrt(Rs * delta)
     fne = 4.0 / 3.0 * Es * a * delta            # Hertz (contact_law.hertz_force)
@@ -288,23 +281,19 @@ def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, 
     aj = rj - 0.5 * delta
     # relative velocity of j's material w.r.t. i's at the contact:
     # v_j − v_i − (a_i ω_i + a_j ω_j) × n
-    s0 = ai * wi0 + aj * w[j, 0]
-    s1 = ai * wi1 + aj * w[j, 1]
-    s2 = ai * wi2 + aj * w[j, 2]
-    vr0 = v[j, 0] - vi0 - (s1 * n2 - s2 * n1)
-    vr1 = v[j, 1] - vi1 - (s2 * n0 - s0 * n2)
-    vr2 = v[j, 2] - vi2 - (s0 * n1 - s1 * n0)
+    s0 = ai * wi0 + aj * wj0
+    s1 = ai * wi1 + aj * wj1
+    s2 = ai * wi2 + aj * wj2
+    vr0 = vj0 - vi0 - (s1 * n2 - s2 * n1)
+    vr1 = vj1 - vi1 - (s2 * n0 - s0 * n2)
+    vr2 = vj2 - vi2 - (s0 * n1 - s1 * n0)
     vn = vr0 * n0 + vr1 * n1 + vr2 * n2
     vt0 = vr0 - vn * n0
     vt1 = vr1 - vn * n1
     vt2 = vr2 - vn * n2
     fn = fne - etan * vn
     h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
-        hist[s, 0], hist[s, 1], hist[s, 2], n0, n1, n2,
-        vt0, vt1, vt2, dt, 8.0 * Gs * a, gam_t * etan, mu * abs(fn))
-    hist[s, 0] = h0
-    hist[s, 1] = h1
-    hist[s, 2] = h2
+        h0, h1, h2, n0, n1, n2, vt0, vt1, vt2, dt, 8.0 * Gs * a, gam_t * etan, mu * abs(fn))
     # torques: T_i = −a_i n × F_t, T_j = −a_j n × F_t
     c0 = n1 * ft2 - n2 * ft1
     c1 = n2 * ft0 - n0 * ft2
@@ -316,9 +305,9 @@ def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, 
     tj1 = -aj * c1
     tj2 = -aj * c2
     if mur > 0.0:
-        o0 = wi0 - w[j, 0]
-        o1 = wi1 - w[j, 1]
-        o2 = wi2 - w[j, 2]
+        o0 = wi0 - wj0
+        o1 = wi1 - wj1
+        o2 = wi2 - wj2
         on_ = o0 * n0 + o1 * n1 + o2 * n2
         o0 -= on_ * n0
         o1 -= on_ * n1
@@ -333,18 +322,18 @@ def _pair_contact(s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, 
             tj1 += mr * o1
             tj2 += mr * o2
     # force on j: F_n n + F_t
-    return (True, fn * n0 + ft0, fn * n1 + ft1, fn * n2 + ft2, ti0, ti1, ti2, tj0, tj1, tj2,
-            fne)
+    return (True, h0, h1, h2, fn * n0 + ft0, fn * n1 + ft1, fn * n2 + ft2, ti0, ti1, ti2,
+            tj0, tj1, tj2, fne)
 
 
-@njit(inline="always", **_JIT)
-def _own_forces(i, b, fx, fy, fz, tx, ty, tz, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad,
-                wbody, whist, boff, bvel, P, dt, last, bsum, bwf):
-    """Add to grain i's force (fx, fy, fz) and torque (tx, ty, tz) gravity, the global drag
-    (relative to the container, body 0) and its walls (R* = r_i, m* = m_i; ``whist[i]``
-    advanced), the walls' reaction into ``bwf[b]`` and, at the last step, their Hertz forces
-    and count into ``bsum[b]``. Returns the force, the torque and the number of walls touched.
-    The one definition of the wall force law, used by both step loops."""
+@njit(**_JIT)
+def _own_forces(lo, hi, b, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody, whist,
+                boff, bvel, P, dt, last, fout, bsum, bwf):
+    """Grains lo … hi − 1: ``f[i]``, ``t[i]`` set to gravity, the global drag (relative to
+    the container, body 0) and the walls (R* = r_i, m* = m_i; ``whist[i]`` advanced), the
+    one definition of the wall force law for both step loops; the walls' reactions added to
+    ``bwf[b]``; at the last step ``fout[i, 0]`` the walls touched, their Hertz forces and
+    count added to ``bsum[b]``."""
     nw = wtype.shape[0]
     Esw = P[C.E_STAR_W]
     Gsw = P[C.G_STAR_W]
@@ -354,221 +343,16 @@ def _own_forces(i, b, fx, fy, fz, tx, ty, tz, x, v, w, r, m, inv_i, wtype, wpt, 
     murw = P[C.MU_ROLL_W]
     gglob = P[C.GLOBAL_DAMP]
     grot = P[C.GLOBAL_DAMP_ROT]
+    gx = P[C.GX]
+    gy = P[C.GY]
+    gz = P[C.GZ]
     wroll = P[C.ROLL_OMEGA]
-    ri = r[i]
-    mi = m[i]
-    xi0 = x[i, 0]
-    xi1 = x[i, 1]
-    xi2 = x[i, 2]
-    vi0 = v[i, 0]
-    vi1 = v[i, 1]
-    vi2 = v[i, 2]
-    wi0 = w[i, 0]
-    wi1 = w[i, 1]
-    wi2 = w[i, 2]
-    fx += mi * P[C.GX] - gglob * mi * (vi0 - bvel[0, 0])
-    fy += mi * P[C.GY] - gglob * mi * (vi1 - bvel[0, 1])
-    fz += mi * P[C.GZ] - gglob * mi * (vi2 - bvel[0, 2])
-    if grot != 0.0:
-        ii_ = 1.0 / inv_i[i]
-        tx -= grot * ii_ * wi0
-        ty -= grot * ii_ * wi1
-        tz -= grot * ii_ * wi2
-    nc = 0
-    for q in range(nw):
-        bq = wbody[q]
-        if wtype[q] == 0:
-            n0 = wnrm[q, 0]
-            n1 = wnrm[q, 1]
-            n2 = wnrm[q, 2]
-            gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
-                   + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
-        else:
-            dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
-            dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
-            rho2 = dx_ * dx_ + dy_ * dy_
-            lim = wrad[q] - ri
-            rho = 0.0
-            if lim > 0.0 and rho2 < lim * lim:
-                gap = wrad[q]  # clear of the side wall: skip the square root
-            else:
-                rho = math.sqrt(rho2)
-                gap = wrad[q] - rho
-            n0 = 1.0
-            n1 = 0.0
-            n2 = 0.0
-            if ri - gap > 0.0 and rho > 0.0:
-                n0 = -dx_ / rho
-                n1 = -dy_ / rho
-        delta = ri - gap
-        if delta <= 0.0:
-            if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
-                whist[i, q, 0] = 0.0
-                whist[i, q, 1] = 0.0
-                whist[i, q, 2] = 0.0
-            continue
-        a = math.sqrt(ri * delta)
-        fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
-        kn = 2.0 * Esw * a                          # tangent stiffness
-        etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
-        arm = ri - 0.5 * delta
-        # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
-        vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
-        vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
-        vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
-        vn = vr0 * n0 + vr1 * n1 + vr2 * n2
-        vt0 = vr0 - vn * n0
-        vt1 = vr1 - vn * n1
-        vt2 = vr2 - vn * n2
-        fn = fne - etan * vn
-        # Mindlin history: rotate into the tangent plane, keep the magnitude
-        h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
-            whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
-            vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
-        whist[i, q, 0] = h0
-        whist[i, q, 1] = h1
-        whist[i, q, 2] = h2
-        F0 = fn * n0 + ft0
-        F1 = fn * n1 + ft1
-        F2 = fn * n2 + ft2
-        fx += F0
-        fy += F1
-        fz += F2
-        bwf[b, q, 0] -= F0
-        bwf[b, q, 1] -= F1
-        bwf[b, q, 2] -= F2
-        # torque on the grain: (−arm n) × F_t
-        tx -= arm * (n1 * ft2 - n2 * ft1)
-        ty -= arm * (n2 * ft0 - n0 * ft2)
-        tz -= arm * (n0 * ft1 - n1 * ft0)
-        if murw > 0.0:
-            # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
-            # regularised below ω_c (viscous there: no chatter in explicit steps)
-            wn = wi0 * n0 + wi1 * n1 + wi2 * n2
-            o0 = wi0 - wn * n0
-            o1 = wi1 - wn * n1
-            o2 = wi2 - wn * n2
-            on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
-            if on > 0.0:
-                mr = murw * ri * abs(fn) / max(on, wroll)
-                tx -= mr * o0
-                ty -= mr * o1
-                tz -= mr * o2
-        nc += 1
-        if last:
-            bsum[b, _S_FSUM] += fne
-            bsum[b, _S_NCONT] += 1.0
-    return fx, fy, fz, tx, ty, tz, nc
-
-
-@njit(inline="always", **_JIT)
-def _kick_drift(i, b, fx, fy, fz, tx, ty, tz, lonely, x, v, w, m, inv_m, inv_i, x0, dt, kick,
-                alpha, cv, cw, fon, local_damp, last, fout, bsum):
-    """Grain i, its force and torque complete: kick (½ + ½), FIRE's mixing or Cundall's local
-    damping, drift; its terms of FIRE's sums and (at the last step, with ``fout[i]``) of the
-    diagnostics into ``bsum[b]`` (``lonely``: it touched nothing)."""
-    mi = m[i]
-    vi0 = v[i, 0]
-    vi1 = v[i, 1]
-    vi2 = v[i, 2]
-    wi0 = w[i, 0]
-    wi1 = w[i, 1]
-    wi2 = w[i, 2]
-    im = inv_m[i]
-    ii = inv_i[i]
-    if last:
-        # full-step velocities for the diagnostics: v(n) = v(n − ½) + ½ dt a(n)
-        hk = kick - 0.5 * dt
-        hv0 = vi0 + hk * fx * im
-        hv1 = vi1 + hk * fy * im
-        hv2 = vi2 + hk * fz * im
-        hw0 = wi0 + hk * tx * ii
-        hw1 = wi1 + hk * ty * ii
-        hw2 = wi2 + hk * tz * ii
-        sp = hv0 * hv0 + hv1 * hv1 + hv2 * hv2
-        bsum[b, _S_KE] += 0.5 * mi * sp
-        bsum[b, _S_KER] += 0.5 / ii * (hw0 * hw0 + hw1 * hw1 + hw2 * hw2)
-        bsum[b, _S_VMAX] = max(bsum[b, _S_VMAX], sp)
-        bsum[b, _S_FMAX] = max(bsum[b, _S_FMAX], fx * fx + fy * fy + fz * fz)
-        if lonely:
-            bsum[b, _S_LONELY] += 1.0
-        fout[i, 0] = fx
-        fout[i, 1] = fy
-        fout[i, 2] = fz
-        fout[i, 3] = tx
-        fout[i, 4] = ty
-        fout[i, 5] = tz
-    if local_damp:
-        # Cundall's local damping: each component's force reduced by α|F| against
-        # its velocity (no drag on steady motion, none at rest)
-        fx -= alpha * abs(fx) * ((vi0 > 0.0) - (vi0 < 0.0))
-        fy -= alpha * abs(fy) * ((vi1 > 0.0) - (vi1 < 0.0))
-        fz -= alpha * abs(fz) * ((vi2 > 0.0) - (vi2 < 0.0))
-        tx -= alpha * abs(tx) * ((wi0 > 0.0) - (wi0 < 0.0))
-        ty -= alpha * abs(ty) * ((wi1 > 0.0) - (wi1 < 0.0))
-        tz -= alpha * abs(tz) * ((wi2 > 0.0) - (wi2 < 0.0))
-    vi0 += kick * fx * im
-    vi1 += kick * fy * im
-    vi2 += kick * fz * im
-    wi0 += kick * tx * ii
-    wi1 += kick * ty * ii
-    wi2 += kick * tz * ii
-    if fon:
-        bsum[b, _S_PW] += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
-        bsum[b, _S_SV] += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
-        bsum[b, _S_SF] += fx * fx + fy * fy + fz * fz
-        bsum[b, _S_SW] += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
-        bsum[b, _S_ST] += tx * tx + ty * ty + tz * tz
-        a1 = 1.0 - alpha
-        vi0 = a1 * vi0 + alpha * cv * fx
-        vi1 = a1 * vi1 + alpha * cv * fy
-        vi2 = a1 * vi2 + alpha * cv * fz
-        wi0 = a1 * wi0 + alpha * cw * tx
-        wi1 = a1 * wi1 + alpha * cw * ty
-        wi2 = a1 * wi2 + alpha * cw * tz
-    v[i, 0] = vi0
-    v[i, 1] = vi1
-    v[i, 2] = vi2
-    w[i, 0] = wi0
-    w[i, 1] = wi1
-    w[i, 2] = wi2
-    xi0 = x[i, 0] + dt * vi0
-    xi1 = x[i, 1] + dt * vi1
-    xi2 = x[i, 2] + dt * vi2
-    x[i, 0] = xi0
-    x[i, 1] = xi1
-    x[i, 2] = xi2
-    e0 = xi0 - x0[i, 0]
-    e1 = xi1 - x0[i, 1]
-    e2 = xi2 - x0[i, 2]
-    bsum[b, _S_DMAX] = max(bsum[b, _S_DMAX], e0 * e0 + e1 * e1 + e2 * e2)
-
-
-@njit(**_JIT)
-def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt, wnrm,
-                 wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon, local_damp,
-                 last, fout, bsum, bwf):
-    """One step in a single pass over the grains (one thread): grain i's own forces
-    (`_own_forces`) and its row's pairs (`_pair_contact`; the forces on j > i accumulated in
-    ``f``, ``t``), then i is complete and moved (`_kick_drift`); ``f[i]``, ``t[i]`` reset.
-    The sums go to ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block)."""
-    n = x.shape[0]
-    Es = P[C.E_STAR]
-    Gs = P[C.G_STAR]
-    beta = P[C.BETA]
-    gam_t = P[C.GAMMA_T]
-    mu = P[C.MU]
-    mur = P[C.MU_ROLL]
-    wroll = P[C.ROLL_OMEGA]
-    bsum[0, :] = 0.0
-    bwf[0, :, :] = 0.0
-    if last:
-        for i in range(n):
-            fout[i, 0] = 0.0  # column 0 counts contacts until grain i is complete
-    for i in range(n):
-        fx, fy, fz, tx, ty, tz, nc = _own_forces(
-            i, 0, f[i, 0], f[i, 1], f[i, 2], t[i, 0], t[i, 1], t[i, 2], x, v, w, r, m, inv_i,
-            wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, last, bsum, bwf)
+    cvx = bvel[0, 0]
+    cvy = bvel[0, 1]
+    cvz = bvel[0, 2]
+    fsum = 0.0
+    ncont = 0.0
+    for i in range(lo, hi):
         ri = r[i]
         mi = m[i]
         xi0 = x[i, 0]
@@ -580,11 +364,281 @@ def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, w
         wi0 = w[i, 0]
         wi1 = w[i, 1]
         wi2 = w[i, 2]
+        fx = mi * gx - gglob * mi * (vi0 - cvx)
+        fy = mi * gy - gglob * mi * (vi1 - cvy)
+        fz = mi * gz - gglob * mi * (vi2 - cvz)
+        if grot != 0.0:
+            ii_ = 1.0 / inv_i[i]
+            tx = -grot * ii_ * wi0
+            ty = -grot * ii_ * wi1
+            tz = -grot * ii_ * wi2
+        else:
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+        nc = 0.0
+        for q in range(nw):
+            bq = wbody[q]
+            if wtype[q] == 0:
+                n0 = wnrm[q, 0]
+                n1 = wnrm[q, 1]
+                n2 = wnrm[q, 2]
+                gap = ((xi0 - wpt[q, 0] - boff[bq, 0]) * n0 + (xi1 - wpt[q, 1] - boff[bq, 1]) * n1
+                       + (xi2 - wpt[q, 2] - boff[bq, 2]) * n2)
+            else:
+                dx_ = xi0 - wpt[q, 0] - boff[bq, 0]
+                dy_ = xi1 - wpt[q, 1] - boff[bq, 1]
+                rho2 = dx_ * dx_ + dy_ * dy_
+                lim = wrad[q] - ri
+                rho = 0.0
+                if lim > 0.0 and rho2 < lim * lim:
+                    gap = wrad[q]  # clear of the side wall: skip the square root
+                else:
+                    rho = math.sqrt(rho2)
+                    gap = wrad[q] - rho
+                n0 = 1.0
+                n1 = 0.0
+                n2 = 0.0
+                if ri - gap > 0.0 and rho > 0.0:
+                    n0 = -dx_ / rho
+                    n1 = -dy_ / rho
+            delta = ri - gap
+            if delta <= 0.0:
+                if whist[i, q, 0] != 0.0 or whist[i, q, 1] != 0.0 or whist[i, q, 2] != 0.0:
+                    whist[i, q, 0] = 0.0
+                    whist[i, q, 1] = 0.0
+                    whist[i, q, 2] = 0.0
+                continue
+            a = math.sqrt(ri * delta)
+            fne = 4.0 / 3.0 * Esw * a * delta          # Hertz (contact_law.hertz_force)
+            kn = 2.0 * Esw * a                          # tangent stiffness
+            etan = betaw * math.sqrt(mi * kn)          # η_n = β √(m* k_n)
+            arm = ri - 0.5 * delta
+            # grain material velocity at the contact minus the wall's: v − arm ω × n − v_w
+            vr0 = vi0 - arm * (wi1 * n2 - wi2 * n1) - bvel[bq, 0]
+            vr1 = vi1 - arm * (wi2 * n0 - wi0 * n2) - bvel[bq, 1]
+            vr2 = vi2 - arm * (wi0 * n1 - wi1 * n0) - bvel[bq, 2]
+            vn = vr0 * n0 + vr1 * n1 + vr2 * n2
+            vt0 = vr0 - vn * n0
+            vt1 = vr1 - vn * n1
+            vt2 = vr2 - vn * n2
+            fn = fne - etan * vn
+            # Mindlin history: rotate into the tangent plane, keep the magnitude
+            h0, h1, h2, ft0, ft1, ft2 = _mindlin_coulomb(
+                whist[i, q, 0], whist[i, q, 1], whist[i, q, 2], n0, n1, n2,
+                vt0, vt1, vt2, dt, 8.0 * Gsw * a, gam_t * etan, muw * abs(fn))
+            whist[i, q, 0] = h0
+            whist[i, q, 1] = h1
+            whist[i, q, 2] = h2
+            F0 = fn * n0 + ft0
+            F1 = fn * n1 + ft1
+            F2 = fn * n2 + ft2
+            fx += F0
+            fy += F1
+            fz += F2
+            bwf[b, q, 0] -= F0
+            bwf[b, q, 1] -= F1
+            bwf[b, q, 2] -= F2
+            # torque on the grain: (−arm n) × F_t
+            tx -= arm * (n1 * ft2 - n2 * ft1)
+            ty -= arm * (n2 * ft0 - n0 * ft2)
+            tz -= arm * (n0 * ft1 - n1 * ft0)
+            if murw > 0.0:
+                # rolling resistance: torque μ_r R* |F_n| against the rolling ω_t,
+                # regularised below ω_c (viscous there: no chatter in explicit steps)
+                wn = wi0 * n0 + wi1 * n1 + wi2 * n2
+                o0 = wi0 - wn * n0
+                o1 = wi1 - wn * n1
+                o2 = wi2 - wn * n2
+                on = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+                if on > 0.0:
+                    mr = murw * ri * abs(fn) / max(on, wroll)
+                    tx -= mr * o0
+                    ty -= mr * o1
+                    tz -= mr * o2
+            nc += 1.0
+            fsum += fne
+        f[i, 0] = fx
+        f[i, 1] = fy
+        f[i, 2] = fz
+        t[i, 0] = tx
+        t[i, 1] = ty
+        t[i, 2] = tz
+        if last:
+            fout[i, 0] = nc
+            ncont += nc
+    if last:
+        bsum[b, _S_FSUM] += fsum
+        bsum[b, _S_NCONT] += ncont
+
+
+@njit(**_JIT)
+def _kick_drift(lo, hi, b, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw, fon,
+                local_damp, last, fout, bsum):
+    """Grains lo … hi − 1, their forces and torques complete in ``f``, ``t``: kick (½ + ½),
+    FIRE's mixing or Cundall's local damping, drift; FIRE's sums and the diagnostics (at
+    the last step, with ``fout``; a grain with ``fout[i, 0]`` = 0 contacts counts as lonely)
+    added to ``bsum[b]``. The one integration of both step loops."""
+    pw = 0.0
+    sv = 0.0
+    sff = 0.0
+    sw = 0.0
+    st = 0.0
+    ke = 0.0
+    ker = 0.0
+    fmax = bsum[b, _S_FMAX]
+    vmax = bsum[b, _S_VMAX]
+    dmax2 = bsum[b, _S_DMAX]
+    lonely = 0.0
+    for i in range(lo, hi):
+        mi = m[i]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        wi0 = w[i, 0]
+        wi1 = w[i, 1]
+        wi2 = w[i, 2]
+        fx = f[i, 0]
+        fy = f[i, 1]
+        fz = f[i, 2]
+        tx = t[i, 0]
+        ty = t[i, 1]
+        tz = t[i, 2]
+        im = inv_m[i]
+        ii = inv_i[i]
+        if last:
+            # full-step velocities for the diagnostics: v(n) = v(n − ½) + ½ dt a(n)
+            hk = kick - 0.5 * dt
+            hv0 = vi0 + hk * fx * im
+            hv1 = vi1 + hk * fy * im
+            hv2 = vi2 + hk * fz * im
+            hw0 = wi0 + hk * tx * ii
+            hw1 = wi1 + hk * ty * ii
+            hw2 = wi2 + hk * tz * ii
+            sp = hv0 * hv0 + hv1 * hv1 + hv2 * hv2
+            ke += 0.5 * mi * sp
+            ker += 0.5 / ii * (hw0 * hw0 + hw1 * hw1 + hw2 * hw2)
+            if sp > vmax:
+                vmax = sp
+            ff = fx * fx + fy * fy + fz * fz
+            if ff > fmax:
+                fmax = ff
+            if fout[i, 0] == 0.0:
+                lonely += 1.0
+            fout[i, 0] = fx
+            fout[i, 1] = fy
+            fout[i, 2] = fz
+            fout[i, 3] = tx
+            fout[i, 4] = ty
+            fout[i, 5] = tz
+        if local_damp:
+            # Cundall's local damping: each component's force reduced by α|F| against
+            # its velocity (no drag on steady motion, none at rest)
+            fx -= alpha * abs(fx) * ((vi0 > 0.0) - (vi0 < 0.0))
+            fy -= alpha * abs(fy) * ((vi1 > 0.0) - (vi1 < 0.0))
+            fz -= alpha * abs(fz) * ((vi2 > 0.0) - (vi2 < 0.0))
+            tx -= alpha * abs(tx) * ((wi0 > 0.0) - (wi0 < 0.0))
+            ty -= alpha * abs(ty) * ((wi1 > 0.0) - (wi1 < 0.0))
+            tz -= alpha * abs(tz) * ((wi2 > 0.0) - (wi2 < 0.0))
+        vi0 += kick * fx * im
+        vi1 += kick * fy * im
+        vi2 += kick * fz * im
+        wi0 += kick * tx * ii
+        wi1 += kick * ty * ii
+        wi2 += kick * tz * ii
+        if fon:
+            pw += fx * vi0 + fy * vi1 + fz * vi2 + tx * wi0 + ty * wi1 + tz * wi2
+            sv += vi0 * vi0 + vi1 * vi1 + vi2 * vi2
+            sff += fx * fx + fy * fy + fz * fz
+            sw += wi0 * wi0 + wi1 * wi1 + wi2 * wi2
+            st += tx * tx + ty * ty + tz * tz
+            a1 = 1.0 - alpha
+            vi0 = a1 * vi0 + alpha * cv * fx
+            vi1 = a1 * vi1 + alpha * cv * fy
+            vi2 = a1 * vi2 + alpha * cv * fz
+            wi0 = a1 * wi0 + alpha * cw * tx
+            wi1 = a1 * wi1 + alpha * cw * ty
+            wi2 = a1 * wi2 + alpha * cw * tz
+        v[i, 0] = vi0
+        v[i, 1] = vi1
+        v[i, 2] = vi2
+        w[i, 0] = wi0
+        w[i, 1] = wi1
+        w[i, 2] = wi2
+        xi0 = x[i, 0] + dt * vi0
+        xi1 = x[i, 1] + dt * vi1
+        xi2 = x[i, 2] + dt * vi2
+        x[i, 0] = xi0
+        x[i, 1] = xi1
+        x[i, 2] = xi2
+        e0 = xi0 - x0[i, 0]
+        e1 = xi1 - x0[i, 1]
+        e2 = xi2 - x0[i, 2]
+        e = e0 * e0 + e1 * e1 + e2 * e2
+        if e > dmax2:
+            dmax2 = e
+    bsum[b, _S_PW] += pw
+    bsum[b, _S_SV] += sv
+    bsum[b, _S_SF] += sff
+    bsum[b, _S_SW] += sw
+    bsum[b, _S_ST] += st
+    bsum[b, _S_KE] += ke
+    bsum[b, _S_KER] += ker
+    bsum[b, _S_FMAX] = fmax
+    bsum[b, _S_VMAX] = vmax
+    bsum[b, _S_DMAX] = dmax2
+    bsum[b, _S_LONELY] += lonely
+
+
+@njit(**_JIT)
+def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt, wnrm,
+                 wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon, local_damp,
+                 last, fout, bsum, bwf):
+    """One step, the pairs in a single pass over the half list (one thread): every grain's own
+    forces (`_own_forces`), then row by row the pairs (`_pair_contact`), each added to both
+    grains' ``f``, ``t`` at once, then every grain moved (`_kick_drift`). The sums go to
+    ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block)."""
+    n = x.shape[0]
+    Es = P[C.E_STAR]
+    Gs = P[C.G_STAR]
+    beta = P[C.BETA]
+    gam_t = P[C.GAMMA_T]
+    mu = P[C.MU]
+    mur = P[C.MU_ROLL]
+    wroll = P[C.ROLL_OMEGA]
+    bsum[0, :] = 0.0
+    bwf[0, :, :] = 0.0
+    _own_forces(0, n, 0, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody, whist,
+                boff, bvel, P, dt, last, fout, bsum, bwf)
+    fsum = 0.0
+    ncont = 0.0
+    for i in range(n):
+        ri = r[i]
+        mi = m[i]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        wi0 = w[i, 0]
+        wi1 = w[i, 1]
+        wi2 = w[i, 2]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
         for s in range(off[i], off[i + 1]):
             j = nbr[s]
-            touch, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
-                s, j, ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w, r, m,
-                hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+            touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
+                ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1, x[j, 2] - xi2, vi0, vi1, vi2,
+                v[j, 0], v[j, 1], v[j, 2], wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2],
+                hist[s, 0], hist[s, 1], hist[s, 2], dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+            hist[s, 0] = h0
+            hist[s, 1] = h1
+            hist[s, 2] = h2
             if not touch:
                 continue
             fx -= F0
@@ -599,20 +653,21 @@ def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, w
             t[j, 0] += tj0
             t[j, 1] += tj1
             t[j, 2] += tj2
-            nc += 1
             if last:
-                bsum[0, _S_FSUM] += fne
-                bsum[0, _S_NCONT] += 1.0
+                fsum += fne
+                ncont += 1.0
+                fout[i, 0] += 1.0
                 fout[j, 0] += 1.0
-        lonely = last and nc == 0 and fout[i, 0] == 0.0
-        _kick_drift(i, 0, fx, fy, fz, tx, ty, tz, lonely, x, v, w, m, inv_m, inv_i, x0, dt,
-                    kick, alpha, cv, cw, fon, local_damp, last, fout, bsum)
-        f[i, 0] = 0.0
-        f[i, 1] = 0.0
-        f[i, 2] = 0.0
-        t[i, 0] = 0.0
-        t[i, 1] = 0.0
-        t[i, 2] = 0.0
+        f[i, 0] += fx
+        f[i, 1] += fy
+        f[i, 2] += fz
+        t[i, 0] += tx
+        t[i, 1] += ty
+        t[i, 2] += tz
+    bsum[0, _S_FSUM] += fsum
+    bsum[0, _S_NCONT] += ncont
+    _kick_drift(0, n, 0, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw, fon,
+                local_damp, last, fout, bsum)
 
 
 @njit(**_JIT)
@@ -666,9 +721,16 @@ def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, las
             wi1 = w[i, 1]
             wi2 = w[i, 2]
             for s in range(off[i], off[i + 1]):
-                touch, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
-                    s, nbr[s], ri, mi, xi0, xi1, xi2, vi0, vi1, vi2, wi0, wi1, wi2, x, v, w,
-                    r, m, hist, dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+                j = nbr[s]
+                touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = \
+                    _pair_contact(ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1,
+                                  x[j, 2] - xi2, vi0, vi1, vi2, v[j, 0], v[j, 1], v[j, 2],
+                                  wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2], hist[s, 0],
+                                  hist[s, 1], hist[s, 2], dt, Es, Gs, beta, gam_t, mu, mur,
+                                  wroll)
+                hist[s, 0] = h0
+                hist[s, 1] = h1
+                hist[s, 2] = h2
                 act[s] = touch
                 if not touch:
                     continue
@@ -689,22 +751,30 @@ def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, las
 
 
 @njit(parallel=True, **_JIT)
-def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
+def _grain_step(nblk, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
                 wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
                 fon, local_damp, last, fout, bsum, bwf):
-    """Phase 2 of a two-phase step, in parallel over blocks of ``BLOCK`` grains: each grain's
-    own forces (`_own_forces`), its pair forces gathered from its own row and its reverse list
-    (`reverse_list`) in slot order, then the kick and drift (`_kick_drift`). Per block:
-    ``bsum[b]`` the sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the force on
-    each wall."""
+    """Phase 2 of a two-phase step, in parallel over blocks of ``BLOCK`` grains: the block's
+    own forces (`_own_forces`), each grain's pair forces gathered from its own row and its
+    reverse list (`reverse_list`) in slot order, then the kick and drift (`_kick_drift`).
+    Per block: ``bsum[b]`` the sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the
+    force on each wall."""
     n = x.shape[0]
     for b in prange(nblk):
+        lo = b * BLOCK
+        hi = min(n, lo + BLOCK)
         bsum[b, :] = 0.0
         bwf[b, :, :] = 0.0
-        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
-            fx, fy, fz, tx, ty, tz, nc = _own_forces(
-                i, b, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x, v, w, r, m, inv_i, wtype, wpt, wnrm,
-                wrad, wbody, whist, boff, bvel, P, dt, last, bsum, bwf)
+        _own_forces(lo, hi, b, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody,
+                    whist, boff, bvel, P, dt, last, fout, bsum, bwf)
+        for i in range(lo, hi):
+            fx = f[i, 0]
+            fy = f[i, 1]
+            fz = f[i, 2]
+            tx = t[i, 0]
+            ty = t[i, 1]
+            tz = t[i, 2]
+            nc = 0.0
             # pairs: i's own row (i → j), then the rows k < i that hold i
             for s in range(off[i], off[i + 1]):
                 if act[s]:
@@ -714,7 +784,7 @@ def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act
                     tx += sf[s, 3]
                     ty += sf[s, 4]
                     tz += sf[s, 5]
-                    nc += 1
+                    nc += 1.0
             for k in range(roff[i], roff[i + 1]):
                 s = rslot[k]
                 if act[s]:
@@ -724,9 +794,17 @@ def _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act
                     tx += sf[s, 6]
                     ty += sf[s, 7]
                     tz += sf[s, 8]
-                    nc += 1
-            _kick_drift(i, b, fx, fy, fz, tx, ty, tz, last and nc == 0, x, v, w, m, inv_m,
-                        inv_i, x0, dt, kick, alpha, cv, cw, fon, local_damp, last, fout, bsum)
+                    nc += 1.0
+            f[i, 0] = fx
+            f[i, 1] = fy
+            f[i, 2] = fz
+            t[i, 0] = tx
+            t[i, 1] = ty
+            t[i, 2] = tz
+            if last:
+                fout[i, 0] += nc
+        _kick_drift(lo, hi, b, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw,
+                    fon, local_damp, last, fout, bsum)
 
 
 @njit(**_JIT)
@@ -795,7 +873,7 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
         last = step == nsteps - 1
         if two_phase:
             _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last)
-            _grain_step(nblk, x, v, w, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
+            _grain_step(nblk, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
                         wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha,
                         cv, cw, fon, local_damp, last, fout, bsum, bwf)
         else:

@@ -154,9 +154,9 @@ def test_two_phase_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
 
 
 # largest difference between one thread and two, relative to each array's largest entry,
-# over 300 steps; measured: dynamics 6.7e-16 (forces), FIRE 3.9e-13 (springs; FIRE's global
+# over 300 steps; measured: dynamics 5.4e-15 (springs), FIRE 1.1e-12 (forces; FIRE's global
 # norms mix every grain's round-off into each velocity)
-ROUNDOFF = {"dynamics": 5e-15, "fire": 3e-12}
+ROUNDOFF = {"dynamics": 4e-14, "fire": 1e-11}
 
 
 @pytest.mark.parametrize("mode", ["dynamics", "fire"])
