@@ -591,79 +591,20 @@ def _kick_drift(lo, hi, b, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, 
 
 
 @njit(**_JIT)
-def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt, wnrm,
-                 wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon, local_damp,
-                 last, fout, bsum, bwf):
+def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, sf, act, wtype, wpt,
+                 wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon,
+                 local_damp, last, fout, bsum, bwf):
     """One step, the pairs in a single pass over the half list (one thread): every grain's own
-    forces (`_own_forces`), then row by row the pairs (`_pair_contact`), each added to both
-    grains' ``f``, ``t`` at once, then every grain moved (`_kick_drift`). The sums go to
-    ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block)."""
+    forces (`_own_forces`), then row by row the pairs, each added to both grains' ``f``, ``t``
+    at once (`_pair_rows`), then every grain moved (`_kick_drift`). The sums go to
+    ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block); ``sf``, ``act`` unused."""
     n = x.shape[0]
-    Es = P[C.E_STAR]
-    Gs = P[C.G_STAR]
-    beta = P[C.BETA]
-    gam_t = P[C.GAMMA_T]
-    mu = P[C.MU]
-    mur = P[C.MU_ROLL]
-    wroll = P[C.ROLL_OMEGA]
     bsum[0, :] = 0.0
     bwf[0, :, :] = 0.0
     _own_forces(0, n, 0, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody, whist,
                 boff, bvel, P, dt, last, fout, bsum, bwf)
-    fsum = 0.0
-    ncont = 0.0
-    for i in range(n):
-        ri = r[i]
-        mi = m[i]
-        xi0 = x[i, 0]
-        xi1 = x[i, 1]
-        xi2 = x[i, 2]
-        vi0 = v[i, 0]
-        vi1 = v[i, 1]
-        vi2 = v[i, 2]
-        wi0 = w[i, 0]
-        wi1 = w[i, 1]
-        wi2 = w[i, 2]
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for s in range(off[i], off[i + 1]):
-            j = nbr[s]
-            touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
-                ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1, x[j, 2] - xi2, vi0, vi1, vi2,
-                v[j, 0], v[j, 1], v[j, 2], wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2],
-                hist[s, 0], hist[s, 1], hist[s, 2], dt, Es, Gs, beta, gam_t, mu, mur, wroll)
-            hist[s, 0] = h0
-            hist[s, 1] = h1
-            hist[s, 2] = h2
-            if not touch:
-                continue
-            fx -= F0
-            fy -= F1
-            fz -= F2
-            tx += ti0
-            ty += ti1
-            tz += ti2
-            f[j, 0] += F0
-            f[j, 1] += F1
-            f[j, 2] += F2
-            t[j, 0] += tj0
-            t[j, 1] += tj1
-            t[j, 2] += tj2
-            if last:
-                fsum += fne
-                ncont += 1.0
-                fout[i, 0] += 1.0
-                fout[j, 0] += 1.0
-        f[i, 0] += fx
-        f[i, 1] += fy
-        f[i, 2] += fz
-        t[i, 0] += tx
-        t[i, 1] += ty
-        t[i, 2] += tz
+    fsum, ncont = _pair_rows(0, n, x, v, w, r, m, off, nbr, hist, P, dt, last, True, f, t,
+                             fout, sf, act)
     bsum[0, _S_FSUM] += fsum
     bsum[0, _S_NCONT] += ncont
     _kick_drift(0, n, 0, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw, fon,
@@ -690,14 +631,15 @@ def reverse_list(off, nbr):
     return roff, rslot
 
 
-@njit(parallel=True, **_JIT)
-def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last):
-    """Phase 1 of a two-phase step: every contact of the half list (`_pair_contact`), in
-    parallel over blocks of ``BLOCK`` rows. Slot s (i → j) gets the force on j ``sf[s, :3]``
-    (on i the opposite), the torques on i ``sf[s, 3:6]`` and on j ``sf[s, 6:9]``, ``act[s]``
-    1 if touching. At the last step ``bpair[b]`` gets the block's sum of Hertz forces and
-    count."""
-    n = x.shape[0]
+@njit(**_JIT)
+def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t, fout, sf,
+               act):
+    """Rows lo … hi − 1 of the half list, every contact by `_pair_contact` (``hist``
+    advanced). With ``scatter`` (the single pass) its force and torques added at once to
+    both grains' ``f``, ``t`` (and counted in ``fout[:, 0]`` at the last step); without (the
+    two-phase loop) stored per slot s (i → j): ``sf[s, :3]`` the force on j (on i the
+    opposite), ``sf[s, 3:6]`` the torque on i, ``sf[s, 6:9]`` on j, ``act[s]`` 1 if
+    touching. Returns the sum of the Hertz forces and their count at the last step."""
     Es = P[C.E_STAR]
     Gs = P[C.G_STAR]
     beta = P[C.BETA]
@@ -705,47 +647,87 @@ def _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, las
     mu = P[C.MU]
     mur = P[C.MU_ROLL]
     wroll = P[C.ROLL_OMEGA]
-    for b in prange(nblk):
-        fsum = 0.0
-        ncont = 0.0
-        for i in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
-            ri = r[i]
-            mi = m[i]
-            xi0 = x[i, 0]
-            xi1 = x[i, 1]
-            xi2 = x[i, 2]
-            vi0 = v[i, 0]
-            vi1 = v[i, 1]
-            vi2 = v[i, 2]
-            wi0 = w[i, 0]
-            wi1 = w[i, 1]
-            wi2 = w[i, 2]
-            for s in range(off[i], off[i + 1]):
-                j = nbr[s]
-                touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = \
-                    _pair_contact(ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1,
-                                  x[j, 2] - xi2, vi0, vi1, vi2, v[j, 0], v[j, 1], v[j, 2],
-                                  wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2], hist[s, 0],
-                                  hist[s, 1], hist[s, 2], dt, Es, Gs, beta, gam_t, mu, mur,
-                                  wroll)
-                hist[s, 0] = h0
-                hist[s, 1] = h1
-                hist[s, 2] = h2
+    fsum = 0.0
+    ncont = 0.0
+    for i in range(lo, hi):
+        ri = r[i]
+        mi = m[i]
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        xi2 = x[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
+        wi0 = w[i, 0]
+        wi1 = w[i, 1]
+        wi2 = w[i, 2]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for s in range(off[i], off[i + 1]):
+            j = nbr[s]
+            touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
+                ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1, x[j, 2] - xi2, vi0, vi1, vi2,
+                v[j, 0], v[j, 1], v[j, 2], wi0, wi1, wi2, w[j, 0], w[j, 1], w[j, 2],
+                hist[s, 0], hist[s, 1], hist[s, 2], dt, Es, Gs, beta, gam_t, mu, mur, wroll)
+            hist[s, 0] = h0
+            hist[s, 1] = h1
+            hist[s, 2] = h2
+            if last and touch:
+                fsum += fne
+                ncont += 1.0
+            if not scatter:
                 act[s] = touch
-                if not touch:
-                    continue
-                sf[s, 0] = F0
-                sf[s, 1] = F1
-                sf[s, 2] = F2
-                sf[s, 3] = ti0
-                sf[s, 4] = ti1
-                sf[s, 5] = ti2
-                sf[s, 6] = tj0
-                sf[s, 7] = tj1
-                sf[s, 8] = tj2
-                if last:
-                    fsum += fne
-                    ncont += 1.0
+                if touch:
+                    sf[s, 0] = F0
+                    sf[s, 1] = F1
+                    sf[s, 2] = F2
+                    sf[s, 3] = ti0
+                    sf[s, 4] = ti1
+                    sf[s, 5] = ti2
+                    sf[s, 6] = tj0
+                    sf[s, 7] = tj1
+                    sf[s, 8] = tj2
+                continue
+            if not touch:
+                continue
+            fx -= F0
+            fy -= F1
+            fz -= F2
+            tx += ti0
+            ty += ti1
+            tz += ti2
+            f[j, 0] += F0
+            f[j, 1] += F1
+            f[j, 2] += F2
+            t[j, 0] += tj0
+            t[j, 1] += tj1
+            t[j, 2] += tj2
+            if last:
+                fout[i, 0] += 1.0
+                fout[j, 0] += 1.0
+        if scatter:
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[i, 2] += fz
+            t[i, 0] += tx
+            t[i, 1] += ty
+            t[i, 2] += tz
+    return fsum, ncont
+
+
+@njit(parallel=True, **_JIT)
+def _pair_forces(nblk, x, v, w, f, t, r, m, off, nbr, hist, sf, act, bpair, P, dt, last, fout):
+    """Phase 1 of a two-phase step: the contacts of the half list stored per slot
+    (`_pair_rows`), in parallel over blocks of ``BLOCK`` rows; ``bpair[b]`` the block's sum
+    of Hertz forces and their count at the last step."""
+    n = x.shape[0]
+    for b in prange(nblk):
+        fsum, ncont = _pair_rows(b * BLOCK, min(n, (b + 1) * BLOCK), x, v, w, r, m, off, nbr,
+                                 hist, P, dt, last, False, f, t, fout, sf, act)
         bpair[b, 0] = fsum
         bpair[b, 1] = ncont
 
@@ -872,14 +854,15 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     for step in range(nsteps):
         last = step == nsteps - 1
         if two_phase:
-            _pair_forces(nblk, x, v, w, r, m, off, nbr, hist, sf, act, bpair, P, dt, last)
+            _pair_forces(nblk, x, v, w, f, t, r, m, off, nbr, hist, sf, act, bpair, P, dt, last,
+                         fout)
             _grain_step(nblk, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
                         wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha,
                         cv, cw, fon, local_damp, last, fout, bsum, bwf)
         else:
-            _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt,
-                         wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon,
-                         local_damp, last, fout, bsum, bwf)
+            _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, sf, act, wtype,
+                         wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
+                         fon, local_damp, last, fout, bsum, bwf)
         # ---------------- the global sums, block by block in order (deterministic)
         for k in range(_S_LEN):
             diag_acc = 0.0
