@@ -380,6 +380,9 @@ class Simulation:
                 self.wnrm, self.wrad, self.wbody, self.whist, self.boff, self.bvel, self.bkind,
                 self.bmass, self.bfext, self.bdamp, series, P, first, self.wf_now, self.wf_sum,
                 self.diag, 0, self.fout, self._fire_state())
+            if nreb < 0 or not np.all(np.isfinite(self.x)):
+                raise FloatingPointError(f"non-finite positions within steps {self.steps} to "
+                                         f"{self.steps + ns}: the step is unstable")
             self._first_kick = False
             self.wf_count += ns
             self.rebuilds += nreb

@@ -83,11 +83,9 @@ def build_list(x, r, skin):
         hi[k] = x[:, k].max()
     nc = np.empty(3, np.int64)
     for k in range(3):
-        span = hi[k] - lo[k]
-        c = int(span / cell) + 1
-        if c > 512:  # stray grains far away: coarser cells, never too many
-            c = 512
-        nc[k] = c
+        c = (hi[k] - lo[k]) / cell
+        # stray grains far away: coarser cells, never too many (and no int overflow)
+        nc[k] = 512 if c >= 511.0 else int(c) + 1
     cs = np.empty(3)
     for k in range(3):
         cs[k] = max(cell, (hi[k] - lo[k]) / nc[k] * (1 + 1e-12))
@@ -806,7 +804,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     (`_kick_drift`) and differ only by round-off (the order of the sums). ``f`` and ``t`` are
     the single pass's accumulators (zero between steps).
 
-    Returns (off, nbr, hist, n_rebuilds). ``diag`` (len ≥ 8) receives at the last step:
+    Returns (off, nbr, hist, n_rebuilds), n_rebuilds = −1 if a grain moved 1 000 skins since
+    the last build (blown up: the steps stop there). ``diag`` (len ≥ 8) receives at the last step:
     0 kinetic energy (full step), 1 max unbalanced force |F_i| over grains, 2 sum of contact
     normal forces, 3 number of contacts (pairs + walls), 4 max speed, 5 max displacement since
     the last build, 6 rotational kinetic energy, 7 grains without any contact; ``fout``
@@ -948,6 +947,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             diag[7] = bsum[0, _S_LONELY]
         # ---------------- neighbour list: rebuild when a grain moved more than skin/2
         if dmax2 > half_skin2:
+            if dmax2 > 1e6 * skin * skin:
+                return off, nbr, hist, -1  # a grain moved 100 diameters: blown up (the caller raises)
             off2, nbr2 = build_list(x, r, skin)
             hist = remap_history(off, nbr, hist, off2, nbr2)
             off = off2

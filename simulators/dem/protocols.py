@@ -47,9 +47,10 @@ from simulators.dem.static import finish, settle_static
 
 ENGINE_VERSION = "numba-5"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
-# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: the step loop in two
-# parallel phases (forces summed in another order), pour at 0.3 T_R, stiffen_exact's penalty
-# form
+# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
+# stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
+# order); on ≥ 2 threads (`config.THREADS`) the two-phase loop, whose packings differ by
+# round-off, cached under their own key (`_key`)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -762,8 +763,9 @@ ENGINES = {"numba": NumbaEngine}
 
 
 def _key(scene, protocol, schedule, engine):
+    version = ENGINE_VERSION if C.THREADS == 1 else f"{ENGINE_VERSION}-two-phase"
     blob = json.dumps({"scene": scene.params(), "protocol": list(protocol), "schedule": schedule,
-                       "engine": engine.name, "version": ENGINE_VERSION},
+                       "engine": engine.name, "version": version},
                       sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:20]
 

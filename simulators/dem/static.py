@@ -235,8 +235,13 @@ class _Tangent:
         return q[:, :3], q[:, 3:] / r[:, None]
 
 
-def _save(sim):
-    return {k: getattr(sim, k).copy() for k in ("x", "x0", "off", "nbr", "hist", "whist")}
+def _save(sim, moving=False):
+    """The positions, neighbour list and springs (`moving`: also the velocities, FIRE's state,
+    the bodies and the wall-force sums) of `sim`, for `_restore`."""
+    keys = ("x", "x0", "off", "nbr", "hist", "whist")
+    if moving:
+        keys += ("v", "w", "boff", "bvel", "wf_sum") + (("fire",) if sim.fire is not None else ())
+    return {k: getattr(sim, k).copy() for k in keys}
 
 
 def _restore(sim, state):
@@ -321,12 +326,13 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     res = np.inf
     dt0 = sim.dt
     betas = sim.beta, sim.beta_w
-    if mass_scaling and max_step is None:
+    scaled = bool(mass_scaling) and max_step is None
+    if scaled:
         # the contact dampers η = β√(m* k) are sized for the true masses: explicit at the scaled
         # ones they would be unstable (η dt/(f m) > 2); the minimiser dissipates instead
         sim.beta = sim.beta_w = 0.0
     while done < max_steps:
-        if max_step is None and mass_scaling:
+        if scaled:
             rate = sim.contact_rates()
             top = float(rate.max())
             big = max(dt0, min(1 / math.sqrt(top), 200 * dt0)) if top > 0 else dt0
@@ -345,7 +351,21 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
                 sim.fire[3] = min(sim.fire[3], big)
             else:
                 sim.dt = big
-        done += sim.run(min(chunk, max_steps - done), progress=progress)
+        state = _save(sim, moving=True) if scaled else None
+        try:
+            done += sim.run(min(chunk, max_steps - done), progress=progress)
+        except FloatingPointError:
+            if not scaled:
+                raise
+            # the scaled step is stable for the contacts it was sized on: one that closes
+            # within the chunk on a grain made light can break it (a frictionless 300-grain
+            # cup stiffened by `relax`); the chunk again at the true masses, to the end
+            _restore(sim, state)
+            scaled = False
+            sim.scale_masses(None)
+            sim.beta, sim.beta_w = betas
+            sim.dt = dt0
+            continue
         res = _loads_residual(sim, w)
         if log is not None:
             log.append((sim.steps, res, sim.grains_without_contact))

@@ -124,6 +124,16 @@ def test_bad_input():
         Simulation([[0, 0, 0]], [1e-3], MAT, WALL, [], damping={"restitution": 0.0})
 
 
+def test_a_blown_up_run_raises():
+    """A grain squeezed between two plates at 3 Rayleigh times a step (ω dt > 2): its
+    oscillation grows every step and `run` raises (the kernel stops once a grain is 100
+    diameters from its last neighbour-list build)."""
+    plates = FLOOR + [plane("top", "side", (0, 0, 1.8 * R), (0, 0, -1))]
+    sim = Simulation([[0, 0, 0.9 * R]], [R], MAT, WALL, plates, dt_fraction=3.0)
+    with pytest.raises(FloatingPointError, match="unstable"):
+        sim.run(2000)
+
+
 def _run_on(threads, mode, nsteps=300):
     """A 200-grain cup (4 blocks of `kernels.BLOCK`, rolling friction) poured 3 000 steps on one
     thread (the same start for every count), then `nsteps` steps of `mode` on `threads`:

@@ -21,6 +21,7 @@ from simulators.dem.static import (
     _load_coupling,
     _restore,
     _save,
+    fire_relax,
     make_static,
     static_report,
     tangent_stiffness,
@@ -171,6 +172,32 @@ def test_density_scaling_keeps_the_statics_and_the_step():
     np.testing.assert_array_equal(T1, T0)
     sim.scale_masses(None)
     np.testing.assert_allclose(sim.inv_m * sim.m, 1.0, rtol=1e-12)
+
+
+def test_a_blown_up_scaled_chunk_is_redone_at_the_true_masses(monkeypatch):
+    """A chunk of the density-scaled minimisation that blows up (`Simulation.run` raises
+    FloatingPointError) is undone, positions and velocities as before it, and the
+    minimisation goes on at the true masses (`fire_relax`)."""
+    pk = _floor_grains([R - 3 * DELTA, R - 0.2 * DELTA, 1.3 * R])
+    sim = Simulation.from_packing(pk)
+    run = Simulation.run
+    masses, before = [], []
+
+    def flaky(self, nsteps, **kw):
+        masses.append(self.inv_m * self.m)
+        before.append(self.x.copy())
+        if len(masses) == 2:
+            self.x += 1.0                      # the blown-up chunk, half done
+            raise FloatingPointError("blown up")
+        return run(self, nsteps, **kw)
+
+    monkeypatch.setattr(Simulation, "run", flaky)
+    fire_relax(sim, tol=1e-5, max_steps=1500, chunk=500, method="local")
+    assert len(masses) >= 3
+    assert np.max(masses[1]) > 1.0              # scaled: the light grain × f < 1
+    np.testing.assert_array_equal(before[2], before[1])     # the chunk undone
+    np.testing.assert_allclose(masses[2], 1.0, rtol=1e-12)  # then the true masses
+    assert np.all(sim.x[:, 2] < 2 * R)
 
 
 def test_exact_stiffening_of_a_stack():
