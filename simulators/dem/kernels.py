@@ -3,8 +3,9 @@
 Private: `simulators.dem.engine.Simulation` validates inputs and calls these. Layout:
 
 - particles: ``x, v, w`` (n, 3) positions, velocities (half step, v(n − ½)) and angular
-  velocities; ``f, t`` (n, 3) force/torque accumulators (zero between sweeps); ``r, m, inv_m,
-  inv_i`` (n,); ``x0`` (n, 3) positions at the last neighbour-list build.
+  velocities; ``f, t`` (n, 3) each step's force and torque on every grain (set by the step's
+  first sweep, `_own_forces`); ``r, m, inv_m, inv_i`` (n,); ``x0`` (n, 3) positions at the
+  last neighbour-list build.
 - half neighbour list as CSR: ``off`` (n + 1,), ``nbr`` (cap,), rows i hold j > i within
   r_i + r_j + skin; ``hist`` (cap, 3) is the Mindlin history displacement ξ of each slot,
   remapped to the new slots at every rebuild.
@@ -793,16 +794,17 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, two_phase):
     """Advance `nsteps` velocity-Verlet steps.
 
-    With ``two_phase`` False, each step is a single pass over the grains (`_single_pass`: the
-    fastest on one core); with True, two numba-parallel phases, the pair forces per slot
+    With ``two_phase`` False, each step computes every pair once in a single pass over the
+    half list, adding it to both grains (`_single_pass`: the fastest on one core); with True,
+    two numba-parallel phases, the pair forces per slot
     (`_pair_forces`), then per grain its walls, the gathering and the integration
     (`_grain_step`), with a result that does not depend on the number of threads, bit for
     bit: every grain sums its forces in the same order (its walls, its own row's slots, its
     reverse list's slots), and the global sums (FIRE's power and norms, the diagnostics, the
     wall forces) are summed per block of ``BLOCK`` grains, then over the blocks in order. The
     two loops share the contact laws (`_pair_contact`, `_own_forces`) and the integration
-    (`_kick_drift`) and differ only by round-off (the order of the sums). ``f`` and ``t`` are
-    the single pass's accumulators (zero between steps).
+    (`_kick_drift`) and differ only by round-off (the order of the sums). ``f`` and ``t``
+    receive each step's forces and torques.
 
     Returns (off, nbr, hist, n_rebuilds), n_rebuilds = −1 if a grain moved 1 000 skins since
     the last build (blown up: the steps stop there). ``diag`` (len ≥ 8) receives at the last step:
