@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import time as _time
 
+import numba
 import numpy as np
 
 from simulators.dem import config as C
@@ -67,13 +68,17 @@ class Simulation:
     skin : neighbour skin (m); default 0.1 × the mean diameter.
     stiffness_scale : factor on both Young's moduli (softened preparation; see
         `set_stiffness`).
+    threads : numba threads of the step loop (default `config.THREADS`, at most numba's
+        pool, ``NUMBA_NUM_THREADS``): 1, the single-pass loop (the fastest on one core); 2 or
+        more, the two-phase parallel loop, whose results are the same bit for bit for any
+        number ≥ 2 and differ from one thread's by round-off (`kernels.run_steps`).
     """
 
     def __init__(self, positions, radii, material, wall_material, walls, *, bodies=(),
                  gravity=(0.0, 0.0, -9.81), damping=None, wall_damping=None,
                  global_damping=0.0, tangential_damping=C.TANGENTIAL_DAMPING, dt=None,
                  dt_fraction=C.DT_FRACTION, skin=None, stiffness_scale=1.0,
-                 velocities=None, angular_velocities=None, sort=True):
+                 velocities=None, angular_velocities=None, sort=True, threads=None):
         x = np.array(positions, float).reshape(-1, 3)
         n = len(x)
         if n == 0:
@@ -83,6 +88,9 @@ class Simulation:
             raise ValueError("`radii` must be positive and finite")
         if not np.all(np.isfinite(x)):
             raise ValueError("`positions` must be finite")
+        self.threads = C.THREADS if threads is None else int(threads)
+        if self.threads < 1:
+            raise ValueError(f"`threads` must be ≥ 1, got {threads}")
         self.material = dict(material)
         self.wall_material = dict(wall_material)
         for key in ("young", "poisson", "density"):
@@ -315,6 +323,17 @@ class Simulation:
         self.x0 = self.x.copy()
 
     # ------------------------------------------------------------------ running
+    def _step_kernel(self, *args):
+        """`kernels.run_steps`: one thread, the single-pass loop; more, the two-phase loop on
+        `threads` numba threads (at most numba's pool; numba's count restored after)."""
+        k = self._kernels()
+        before = numba.get_num_threads()
+        numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            return k.run_steps(*args, self.threads > 1)
+        finally:
+            numba.set_num_threads(before)
+
     def run(self, nsteps, *, motion=None, chunk=None, callback=None, progress=None,
             resort_every=None):
         """Advance `nsteps` steps.
@@ -333,7 +352,6 @@ class Simulation:
         nsteps = int(nsteps)
         if nsteps < 0:
             raise ValueError(f"`nsteps` must be ≥ 0, got {nsteps}")
-        k = self._kernels()
         chunk = nsteps if chunk is None else max(1, int(chunk))
         P = self._params()
         if motion is not None:
@@ -356,12 +374,15 @@ class Simulation:
             else:
                 series = np.zeros((1, nb, 6))
             first = 0.5 * self.dt if self._first_kick else self.dt
-            self.off, self.nbr, self.hist, nreb = k.run_steps(
+            self.off, self.nbr, self.hist, nreb = self._step_kernel(
                 ns, self.x, self.v, self.w, self.f, self.t, self.r, self.m, self.inv_m,
                 self.inv_i, self.x0, self.off, self.nbr, self.hist, self.wtype, self.wpt,
                 self.wnrm, self.wrad, self.wbody, self.whist, self.boff, self.bvel, self.bkind,
                 self.bmass, self.bfext, self.bdamp, series, P, first, self.wf_now, self.wf_sum,
                 self.diag, 0, self.fout, self._fire_state())
+            if nreb < 0 or not np.all(np.isfinite(self.x)):
+                raise FloatingPointError(f"non-finite positions within steps {self.steps} to "
+                                         f"{self.steps + ns}: the step is unstable")
             self._first_kick = False
             self.wf_count += ns
             self.rebuilds += nreb
@@ -457,7 +478,7 @@ class Simulation:
         self.w[:] = 0.0 if dth is None else dth / self.dt
         zero = np.zeros(n)
         bkind = np.zeros_like(self.bkind)  # walls held where they are
-        self.off, self.nbr, self.hist, nreb = k.run_steps(
+        self.off, self.nbr, self.hist, nreb = self._step_kernel(
             1, self.x, self.v, self.w, self.f, self.t, self.r, self.m, zero, zero, self.x0,
             self.off, self.nbr, self.hist, self.wtype, self.wpt, self.wnrm, self.wrad, self.wbody,
             self.whist, self.boff, self.bvel, bkind, self.bmass, self.bfext, self.bdamp,
@@ -556,19 +577,20 @@ class Simulation:
         x, r = x[order], r[order]
         perm_to_orig = np.empty(len(order), np.int64)
         perm_to_orig[order] = np.arange(len(order))  # internal index -> output index
+        n = len(r)
         ii, jj, hh = k.list_to_pairs(self.off, self.nbr, self.hist)
-        tang_pair = {}
+        a, b = perm_to_orig[ii], perm_to_orig[jj]
+        swap = a > b
+        # ξ belongs to the force on the second grain: swapping the pair flips its sign
+        hh = np.where(swap[:, None], -hh, hh)
+        key_h = np.where(swap, b * n + a, a * n + b)
         E, nu = self.material["young"] * self.stiffness_scale, self.material["poisson"]
         mu = self.material["friction"]
-        for a, b, h in zip(perm_to_orig[ii], perm_to_orig[jj], hh, strict=True):
-            if a > b:
-                a, b, h = b, a, -h
-            tang_pair[(int(a), int(b))] = h
         walls = self.current_walls()
-        tang_wall = {}
+        nw = len(walls)
         pp, qq = np.nonzero(np.any(self.whist != 0, axis=2))
-        for p, q in zip(pp, qq, strict=True):
-            tang_wall[(int(perm_to_orig[p]), int(q))] = self.whist[p, q].copy()
+        key_w = perm_to_orig[pp] * max(nw, 1) + qq
+        hw = self.whist[pp, qq]
         mat = dict(self.material)
         mat["young"] = E
         wmat = dict(self.wall_material)
@@ -577,13 +599,12 @@ class Simulation:
         # tangential: F_t = −k_t ξ, capped at μ F_n (the static, elastic part)
         Gs = law.effective_shear(E, nu, E, nu)
         Rs = law.effective_radius(r[pc.pairs[:, 0]], r[pc.pairs[:, 1]]) if len(pc) else np.zeros(0)
-        xi = np.array([tang_pair.get((int(a), int(b)), np.zeros(3)) for a, b in pc.pairs]).reshape(-1, 3)
+        xi = _lookup(key_h, hh, pc.pairs[:, 0].astype(np.int64) * n + pc.pairs[:, 1])
         xi -= np.sum(xi * pc.normals, axis=1)[:, None] * pc.normals
         kt = law.mindlin_stiffness(Gs, Rs, pc.overlaps)
         pc.tangential_spring, pc.tangential_force, pc.sliding = _cap(xi, kt, mu, pc.normal_force)
         Gsw = law.effective_shear(E, nu, wmat["young"], wmat["poisson"])
-        xiw = np.array([tang_wall.get((int(p), int(q)), np.zeros(3))
-                        for p, q in zip(wc.particle, wc.wall, strict=True)]).reshape(-1, 3)
+        xiw = _lookup(key_w, hw, np.asarray(wc.particle, np.int64) * max(nw, 1) + wc.wall)
         xiw -= np.sum(xiw * wc.normals, axis=1)[:, None] * wc.normals
         ktw = law.mindlin_stiffness(Gsw, law.effective_radius(r[wc.particle]), wc.overlaps)
         wc.tangential_spring, wc.tangential_force, wc.sliding = _cap(
@@ -598,6 +619,20 @@ class Simulation:
             provenance=dict(provenance or {}),
             velocities=self.v[order].copy(), angular_velocities=self.w[order].copy(),
         )
+
+
+def _lookup(keys, values, want):
+    """Rows of `values` (k, 3) at the `keys` (unique integers) equal to `want`; zero where
+    absent."""
+    out = np.zeros((len(want), 3))
+    if len(keys) == 0 or len(want) == 0:
+        return out
+    o = np.argsort(keys)
+    ks = keys[o]
+    pos = np.minimum(np.searchsorted(ks, want), len(ks) - 1)
+    hit = ks[pos] == want
+    out[hit] = values[o[pos[hit]]]
+    return out
 
 
 def _cap(xi, kt, mu, fn):

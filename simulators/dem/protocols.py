@@ -42,12 +42,18 @@ from simulators.dem.detect import overlapping_pairs, plane, wall_gap
 from simulators.dem.diagnostics import stress_tensor
 from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
+from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-4"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+ENGINE_VERSION = "numba-5"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
-# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times
+# stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
+# stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
+# order); on ≥ 2 threads (`config.THREADS`) the two-phase loop, whose packings differ by
+# round-off, cached under their own key (`_key`)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
+# the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
+POUR_DT_FRACTION = 0.3
 
 
 # ------------------------------------------------------------------ helpers
@@ -209,28 +215,31 @@ def _new_contacts(sim, x_orig, pairs, wall_p, wall_q):
     return newp, np.array(wp, np.int64), np.array(wq, np.int64), ovp, np.array(ovw)
 
 
-def _least_motion(L, A, b, n, r_min):
-    """The displacement (3n) of `stiffen_exact`'s step: the KKT system of min uᵀLu subject
-    to A u = b, or, where it is
-    singular or its solution not a small move (a dense, hyperstatic network has dependent
-    contact constraints: seen after compaction), the penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ,
-    the least-squares compromise between the constraints; None if neither gives one."""
+def _least_motion(L, A, b, n, r_min, perm):
+    """The displacement (3n) of `stiffen_exact`'s step, min uᵀLu subject to A u = b: the
+    penalty form (L + εI + AᵀA/δ) u = Aᵀb/δ (δ = 1e-6: the constraints met to ~δ relative,
+    the rest left to the next iteration), symmetric positive definite, factorised by SuperLU
+    in the nested-dissection order `perm` of the grains' DOFs (`sparse_lu.factor`; measured on
+    a default 5 000-grain cup stiffened × 1000: the whole `stiffen_exact` 1.4 s CPU, against
+    25 s with three 8 s KKT solves in SuperLU's own order); it is also the least-squares compromise where the constraints are dependent (a
+    dense, hyperstatic network after compaction). Where its move is not small, the KKT system
+    [[L, Aᵀ], [A, 0]]; None if neither gives one."""
     def small(u):
         return u is not None and np.all(np.isfinite(u)) and np.max(np.abs(u)) < r_min
 
-    K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
+    delta = 1e-6
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", spla.MatrixRankWarning)
         try:
-            u = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))[:3 * n]
+            Kp = (L + 1e-6 * sp.identity(3 * n) + (A.T @ A) / delta).tocsr()
+            u = factor(Kp, perm).solve(A.T @ b / delta)
         except (RuntimeError, ValueError):
             u = None
         if small(u):
             return u
-        delta = 1e-4
+        K = sp.bmat([[L + 1e-9 * sp.identity(3 * n), A.T], [A, None]], format="csc")
         try:
-            u = spla.spsolve((L + 1e-6 * sp.identity(3 * n) + (A.T @ A) / delta).tocsc(),
-                             A.T @ b / delta)
+            u = spla.spsolve(K, np.concatenate([np.zeros(3 * n), b]))[:3 * n]
         except (RuntimeError, ValueError):
             u = None
     return u if small(u) else None
@@ -260,6 +269,7 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
     x_orig = sim.x.copy()
     _scale_load(sim, sim.gravity.copy(), stiffness)
     n = len(sim.r)
+    perm = (3 * grain_ordering(pairs, sim.x)[:, None] + np.arange(3)).ravel()
     err = 0.0
     for it in range(iterations + 1):
         newp, wp, wq, ovp, ovw = _new_contacts(sim, x_orig, pairs, wall_p, wall_q)
@@ -296,7 +306,7 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
                            (np.concatenate([bi.ravel(), bj.ravel(), bi.ravel(), bj.ravel()]),
                             np.concatenate([ci.ravel(), cj.ravel(), cj.ravel(), ci.ravel()]))),
                           shape=(3 * n, 3 * n))
-        u = _least_motion(L, A, b, n, float(np.min(sim.r)))
+        u = _least_motion(L, A, b, n, float(np.min(sim.r)), perm)
         if u is None:
             break                    # the minimisation that follows takes it from here
         sim.x += u.reshape(n, 3)
@@ -411,13 +421,27 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
 
 
 def pour(sim, scene, *, soft=1e-3, prep_restitution=0.3, prep_drag=None, settle_crossings=20,
-         progress=None):
+         dt_fraction=POUR_DT_FRACTION, progress=None):
     """Pour: grains start on a loose jittered lattice (random small velocities) and fall into
     the container at the softened stiffness with strong contact damping (restitution
     `prep_restitution`) and a weak drag `prep_drag` (1/s, default 0.01/crossing time) until
-    every grain has landed, then settle with a stronger drag (0.5/crossing time)."""
-    if sim.stiffness_scale != soft:
-        sim.set_stiffness(soft)
+    every grain has landed, then settle with a stronger drag (0.5/crossing time).
+
+    The steps are `dt_fraction` × the Rayleigh time (the simulation's own fraction restored
+    after): an impact at 1.5 m/s lasts ≈ 14 steps of 0.15 T_R at the soft moduli (Hertz, ω dt
+    = 0.23 at its largest overlap), 7 of 0.3 T_R, still far inside the leapfrog's ω dt < 2,
+    and the poured grains are damped to restitution 0.3 anyway."""
+    frac = sim.dt_fraction
+    sim.dt_fraction = dt_fraction
+    sim.set_stiffness(soft)
+    try:
+        return _pour(sim, scene, prep_restitution, prep_drag, settle_crossings, progress)
+    finally:
+        sim.dt_fraction = frac
+        sim.set_stiffness(sim.stiffness_scale)
+
+
+def _pour(sim, scene, prep_restitution, prep_drag, settle_crossings, progress):
     drag = 0.01 / _crossing_time(sim, scene) if prep_drag is None else prep_drag
     _set_damping(sim, prep_restitution, drag)
     h0 = float(np.max(sim.x[:, 2]))
@@ -739,8 +763,9 @@ ENGINES = {"numba": NumbaEngine}
 
 
 def _key(scene, protocol, schedule, engine):
+    version = ENGINE_VERSION if C.THREADS == 1 else f"{ENGINE_VERSION}-two-phase"
     blob = json.dumps({"scene": scene.params(), "protocol": list(protocol), "schedule": schedule,
-                       "engine": engine.name, "version": ENGINE_VERSION},
+                       "engine": engine.name, "version": version},
                       sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:20]
 

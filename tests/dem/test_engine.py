@@ -2,13 +2,16 @@
 
 import math
 
+import numba
 import numpy as np
 import pytest
 
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
+from simulators.dem import cup_scene
 from simulators.dem.detect import plane
 from simulators.dem.engine import Simulation
+from simulators.dem.protocols import _scene_sim
 
 R = 1e-3
 MAT = dict(C.TUNGSTEN, friction=0.5)
@@ -119,3 +122,59 @@ def test_bad_input():
         Simulation([[0, 0, 0]], [1e-3], {"young": 1e9}, WALL, [])
     with pytest.raises(ValueError, match="restitution"):
         Simulation([[0, 0, 0]], [1e-3], MAT, WALL, [], damping={"restitution": 0.0})
+
+
+def test_a_blown_up_run_raises():
+    """A grain squeezed between two plates at 3 Rayleigh times a step (ω dt > 2): its
+    oscillation grows every step and `run` raises (the kernel stops once a grain is 100
+    diameters from its last neighbour-list build)."""
+    plates = FLOOR + [plane("top", "side", (0, 0, 1.8 * R), (0, 0, -1))]
+    sim = Simulation([[0, 0, 0.9 * R]], [R], MAT, WALL, plates, dt_fraction=3.0)
+    with pytest.raises(FloatingPointError, match="unstable"):
+        sim.run(2000)
+
+
+def _run_on(threads, mode, nsteps=300):
+    """A 200-grain cup (4 blocks of `kernels.BLOCK`, rolling friction) poured 3 000 steps on one
+    thread (the same start for every count), then `nsteps` steps of `mode` on `threads`:
+    the state (positions, velocities, springs, forces, diagnostics, wall forces) and the
+    number of rebuilds."""
+    sim = _scene_sim(cup_scene(200, seed=4, rolling_friction=0.02), 1e-3, 0.3, 0.0)
+    sim.run(3000)                        # falling and landing: collisions, walls
+    if mode == "fire":
+        sim.start_fire()
+    sim.threads = threads
+    before = sim.rebuilds
+    sim.run(nsteps)                      # few steps: threads wait at every barrier on a busy machine
+    return ((sim.x.copy(), sim.v.copy(), sim.w.copy(), sim.hist.copy(), sim.whist.copy(),
+             sim.fout.copy(), sim.diag.copy(), sim.wf_sum.copy()), sim.rebuilds - before)
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 3,
+                    reason="numba's pool has fewer than 3 threads (tests/conftest.py sets 3)")
+@pytest.mark.parametrize("mode", ["dynamics", "fire"])
+def test_two_phase_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
+    """The two-phase loop on two threads and on three: the same state bit for bit (every grain
+    sums its forces in slot order, global sums go block by block: `kernels.run_steps`),
+    through collisions, rebuilds, walls, rolling friction and FIRE."""
+    (a, na), (b, nb) = _run_on(2, mode), _run_on(3, mode)
+    assert na == nb > 0
+    for p, q in zip(a, b, strict=True):
+        np.testing.assert_array_equal(p, q)
+
+
+# largest difference between one thread and two, relative to each array's largest entry,
+# over 300 steps; measured: dynamics 5.4e-15 (springs), FIRE 1.1e-12 (forces; FIRE's global
+# norms mix every grain's round-off into each velocity)
+ROUNDOFF = {"dynamics": 4e-14, "fire": 1e-11}
+
+
+@pytest.mark.parametrize("mode", ["dynamics", "fire"])
+def test_single_pass_and_two_phase_agree_to_roundoff(mode):
+    """One thread (the single-pass loop) and two (the two-phase loop) from a common start:
+    the same contact laws and integration, forces summed in another order, so the states
+    agree to round-off (`ROUNDOFF`) and are not the same bit for bit (two loops ran)."""
+    (a, na), (b, nb) = _run_on(1, mode), _run_on(2, mode)
+    assert na == nb > 0
+    rel = [np.max(np.abs(p - q)) / max(np.max(np.abs(p)), 1e-300) for p, q in zip(a, b, strict=True)]
+    assert 0.0 < max(rel) < ROUNDOFF[mode], rel
