@@ -250,8 +250,12 @@ def figure(path, cb, names=None, n=400, level=RIG_NOISE):
     import matplotlib.pyplot as plt
 
     media_ = list(stored_media(names))
-    fig, axes = plt.subplots(1, len(media_), figsize=(3.2 * len(media_), 3.2), squeeze=False)
-    for ax, (name, exact, samples, _) in zip(axes[0], media_, strict=True):
+    cols = min(len(media_), 4)
+    rows = -(-len(media_) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.4 * cols, 3.2 * rows), squeeze=False)
+    for ax in axes.flat[len(media_):]:
+        ax.set_visible(False)
+    for ax, (name, exact, samples, _) in zip(axes.flat, media_, strict=False):
         rng = np.random.default_rng(0)
         m = samples[n]
         m = m + level * np.abs(m) * (rng.standard_normal(n) + 1j * rng.standard_normal(n)) / 2**0.5
@@ -266,7 +270,8 @@ def figure(path, cb, names=None, n=400, level=RIG_NOISE):
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("f_R (Hz)")
         ax.set_ylim(0, 1.6 * max(e.q for e in exact))
-    axes[0][0].set_ylabel("Q")
+    for row in axes:
+        row[0].set_ylabel("Q")
     fig.suptitle(f"exact (x; small: weight < {loaded_bar.MIN_WEIGHT}), predicted (blue), "
                  f"unresolved (red, open): N = {n}, noise {level:g}", fontsize=9)
     fig.tight_layout()
