@@ -191,19 +191,25 @@ def exact_modes(cavity_bar, mass, band_hz, *, seeds_hz=None, drive_position=None
     """
     fn = mass if search is None else search
     roots = _roots(cavity_bar, fn, list(seeds_hz or []), band_hz)
-    n, grid = max(int(n_seeds), 0), []
-    modes = weigh(cavity_bar, fn, roots, drive_position=drive_position, min_weight=min_weight)
+    n, modes = max(int(n_seeds), 0), None
     while n:
-        new = [s for s in exact_seeds(band_hz, n=n) if s not in grid]
-        grid += new
+        grid = exact_seeds(band_hz, n=n)
+        # after the first grid only its new points: the odd ones of each Q's row
+        new = grid if modes is None else [s for k, s in enumerate(grid) if k % n % 2]
+        count = len(roots)
         roots = _roots(cavity_bar, fn, new, band_hz, roots)
+        if modes is not None and len(roots) == count:
+            break                         # no new root: the weights are those already made
         now = weigh(cavity_bar, fn, roots, drive_position=drive_position,
                     min_weight=min_weight)
-        done = _same(now, modes)
+        done = modes is not None and _same(now, modes)
         modes = now
-        if (done and len(grid) > len(new)) or 2 * n > max_seeds:
+        if done or 2 * n > max_seeds:
             break
         n = 2 * n - 1                     # the doubled grid holds the previous one
+    if modes is None:
+        modes = weigh(cavity_bar, fn, roots, drive_position=drive_position,
+                      min_weight=min_weight)
     if search is not None:
         roots = _roots(cavity_bar, mass, [m.omega / (2 * np.pi) for m in modes], band_hz)
         modes = weigh(cavity_bar, mass, roots, drive_position=drive_position,

@@ -146,8 +146,8 @@ def test_large_cup_no_mode_returned_wrong(name, n, bar):
 @pytest.mark.xfail(strict=True, reason="issue 15 not met on dem_cup5000_s0: two grain-like modes "
                    "(2749.0 Hz Q 21.0, weight 0.16; 2783.5 Hz Q 19.2, weight 0.21) lie 25 and 16 Hz "
                    "from the bar-like one (2773.9 Hz Q 23.2) in the complex plane, 60–73 Hz deep "
-                   "among the packing's poles, closer than the 36 Hz the rig's noise resolves at "
-                   "that depth (README); the continuation holds one mode for the three. A third, "
+                   "among the packing's poles; at the rig's noise the continuation holds one mode "
+                   "for the three (exact samples resolve them: README, --exact-band). A third, "
                    "1871.2 Hz Q 34.5 (weight 0.17), is in no nominal continuation either")
 def test_large_cup_s0_400_points_meets_the_issue_criterion(bar):
     z, exact = _stored("dem_cup5000_s0")
