@@ -59,6 +59,9 @@ from simulators.dem.sparse_lu import factor
 # density scaling in the minimisers (`fire_relax`): each grain's inertial mass and moment ×
 # f_i = its contact rate / the largest, at least this (0: off)
 MASS_SCALING = 0.05
+# `settle_static`'s rounds end when the residual fell by < 10 % over this many chunks (500
+# steps each): the grains still moving are then left to `balance_grains`, or to Newton
+STALL_CHUNKS = 4
 
 __all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
@@ -292,6 +295,135 @@ def _newton(sim, tol, max_iter, info, verbose=False):
     return res, touch
 
 
+# ---------------------------------------------------------------- single grains
+def _lever_arms(pk, g):
+    """Vectors from grain g's centre to its contact points (a = r − δ/2 along each normal)."""
+    pc, wc = pk.contacts, pk.wall_contacts
+    r = pk.radii[g]
+    arms = [(r - 0.5 * pc.overlaps[k]) * pc.normals[k] for k in np.flatnonzero(pc.pairs[:, 0] == g)]
+    arms += [-(r - 0.5 * pc.overlaps[k]) * pc.normals[k] for k in np.flatnonzero(pc.pairs[:, 1] == g)]
+    arms += [-(r - 0.5 * wc.overlaps[k]) * wc.normals[k] for k in np.flatnonzero(wc.particle == g)]
+    return arms
+
+
+def _move_grain(sim, g, du, dth):
+    """`Simulation.displace` of grain g alone, its neighbours held."""
+    n = len(sim.r)
+    u = np.zeros((n, 3))
+    t = np.zeros((n, 3))
+    u[g], t[g] = du, dth
+    return sim.displace(u, t)
+
+
+def _grain_loads(sim, g, F, T):
+    return np.concatenate([F[g], T[g] / sim.r[g]])
+
+
+def _roll(sim, g, arms, F, T, iterations=12):
+    """Roll a two-contact grain about the line through its contact points (u = φ ê × (x − c₁),
+    θ = φ ê: neither contact point moves, so no spring changes) to where the virtual work
+    along that mode, Q = F·(ê × (x − c₁)) + T·ê, vanishes: secant iterations on the engine's
+    own forces. Returns the forces after the roll."""
+    e = arms[1] - arms[0]
+    e /= np.linalg.norm(e)
+    along = np.cross(e, -arms[0])
+    scale = sim.m[g] * 9.81 * sim.r[g]
+
+    def work(phi):
+        state = _save(sim)
+        F2, T2 = _move_grain(sim, g, phi * along, phi * e)
+        _restore(sim, state)
+        return float(F2[g] @ along + T2[g] @ e)
+
+    pa, qa = 0.0, float(F[g] @ along + T[g] @ e)
+    pb = 1e-6
+    qb = work(pb)
+    for _ in range(iterations):
+        if qb == qa or abs(qb) < 1e-9 * scale:
+            break
+        pa, qa, pb = pb, qb, pb - qb * (pb - pa) / (qb - qa)
+        qb = work(pb)
+    return _move_grain(sim, g, pb * along, pb * e)
+
+
+def _stiff_newton(sim, g, F, T, overlap, iterations=4):
+    """Newton on grain g's 6 × 6 finite-difference Jacobian (neighbours held); directions it
+    hardly resists (a roll) are left out (least squares, rcond 1e-4). Steps are kept only when
+    the grain's residual falls. Returns the forces."""
+    r = sim.r[g]
+    eps = 1e-3 * overlap
+    R = _grain_loads(sim, g, F, T)
+    for _ in range(iterations):
+        state = _save(sim)
+        J = np.empty((6, 6))
+        for k in range(6):
+            du, dth = np.zeros(3), np.zeros(3)
+            if k < 3:
+                du[k] = eps
+            else:
+                dth[k - 3] = eps / r
+            F2, T2 = _move_grain(sim, g, du, dth)
+            _restore(sim, state)
+            J[:, k] = (_grain_loads(sim, g, F2, T2) - R) / eps
+        dq = -np.linalg.lstsq(J, R, rcond=1e-4)[0]
+        F2, T2 = _move_grain(sim, g, dq[:3], dq[3:] / r)
+        R2 = _grain_loads(sim, g, F2, T2)
+        if not np.all(np.isfinite(R2)) or np.max(np.abs(R2)) >= np.max(np.abs(R)):
+            _restore(sim, state)
+            break
+        F, T, R = F2, T2, R2
+    return sim.static_forces()
+
+
+def balance_grains(sim, tol, max_grains=None):
+    """The few grains a minimiser leaves above `tol` × their weight, each balanced alone, its
+    neighbours held (module docstring, step 2). A grain on two contacts has a mode the contacts
+    hardly resist — rolling about the line through its contact points, restored only by
+    gravity's lever, ≈ √(mg/(k_n r)) ≈ 1e-3 of its contacts' frequency at the true stiffness —
+    along which the minimisers crawl (the default 5 000-grain cup: two such grains took 67 k
+    steps to go from 6.6e-5 to 1e-5 of a weight, every other grain below 3e-6 after 2 k): it
+    is rolled to balance (`_roll`); then every such grain gets Newton steps on its stiff
+    directions (`_stiff_newton`). A move is kept when the grain's residual falls. The
+    neighbours' small imbalance is left to the minimiser. Only when at most `max_grains`
+    (default max(20, n/100)) grains are above `tol`. Returns the number of grains moved."""
+    F, T = sim.static_forces()
+    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
+    res = np.maximum(np.linalg.norm(F, axis=1) / w, np.linalg.norm(T, axis=1) / (w * sim.r))
+    bad = np.flatnonzero(res > tol)
+    limit = _few_grains(len(sim.r)) if max_grains is None else max_grains
+    if not len(bad) or len(bad) > limit:
+        return 0
+    pk = sim.to_packing(original_order=False)
+    ov = np.concatenate([pk.contacts.overlaps, pk.wall_contacts.overlaps])
+    overlap = float(np.median(ov)) if len(ov) else 1e-6 * float(np.min(sim.r))
+    moved = 0
+    for g in bad[np.argsort(res[bad])[::-1]]:
+        state = _save(sim)
+        arms = _lever_arms(pk, g)
+        F2, T2 = (_roll(sim, g, arms, F, T) if len(arms) == 2 else (F, T))
+        F2, T2 = _stiff_newton(sim, g, F2, T2, overlap)
+        after = max(np.linalg.norm(F2[g]) / w[g], np.linalg.norm(T2[g]) / (w[g] * sim.r[g]))
+        if np.isfinite(after) and after < res[g]:
+            F, T = F2, T2
+            moved += 1
+        else:
+            _restore(sim, state)
+            F, T = sim.static_forces()
+    return moved
+
+
+def _few_grains(n):
+    """How many grains `balance_grains` takes on at most (of n)."""
+    return max(20, n // 100)
+
+
+def _few_above(sim, w, tol):
+    """Whether at most `_few_grains` grains were above `tol` at the last step."""
+    rf = np.linalg.norm(sim.fout[:, :3], axis=1) / w
+    rt = np.linalg.norm(sim.fout[:, 3:], axis=1) / (w * sim.r)
+    return int(np.sum(np.maximum(rf, rt) > tol)) <= _few_grains(len(w))
+
+
 def _loads_residual(sim, w):
     """Largest |F|/(m g), |T|/(m g r) of the last step (the kernel's `fout`)."""
     rf = np.linalg.norm(sim.fout[:, :3], axis=1) / w
@@ -300,7 +432,7 @@ def _loads_residual(sim, w):
 
 
 def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, log=None,
-               method="fire", alpha=0.7, mass_scaling=MASS_SCALING):
+               method="fire", alpha=0.7, mass_scaling=MASS_SCALING, stall=None):
     """Minimise on the running simulation until the largest residual force and torque are
     below `tol` × weight with every grain touching something, or `max_steps`: by Cundall's
     local damping (``method="local"``, factor `alpha`) or FIRE (``"fire"``). FIRE's step grows
@@ -310,7 +442,10 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     300-grain box: 1/ω_max ≈ 20 dt). With `mass_scaling` (> 0, the floor of the factor) and
     the adaptive step, grain k's inertial mass and moment are × f_k = rate_k / max rate
     (`Simulation.contact_rates`; 1 without contacts), re-evaluated with the step, and the
-    contact dampers are off (sized for the true masses, they would be unstable at f m).
+    contact dampers are off (sized for the true masses, they would be unstable at f m). With
+    `stall` (chunks) it also stops when the residual fell by less than 10 % over the last
+    `stall` chunks with only a few grains (`_few_grains`) above `tol`: a minimiser crawling
+    along the soft modes of those grains (`balance_grains`).
     Measured (one filling each): `relax` on a poured 500-grain cup stiffened by 10 + 5 dynamic
     steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
     cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE
@@ -324,6 +459,7 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
         raise ValueError(f"`method` must be 'local' or 'fire', got {method!r}")
     done = 0
     res = np.inf
+    history = []
     dt0 = sim.dt
     betas = sim.beta, sim.beta_w
     scaled = bool(mass_scaling) and max_step is None
@@ -367,9 +503,13 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             sim.dt = dt0
             continue
         res = _loads_residual(sim, w)
+        history.append(res)
         if log is not None:
             log.append((sim.steps, res, sim.grains_without_contact))
         if res < tol and sim.grains_without_contact == 0:
+            break
+        if (stall and len(history) > stall and res > 0.9 * history[-1 - stall]
+                and _few_above(sim, w, tol)):
             break
     stops = int(sim.fire[7])
     sim.scale_masses(None)
@@ -385,25 +525,26 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
     Rounds (at most `rounds`) of local damping or FIRE (`method`, rolling resistance off, at
-    most `max_steps` steps) until the residual is below `newton_start` × weight with every
-    grain touching something, then Newton (module docstring) to `tol`; if Newton stalls, the
-    next round's FIRE aims 10 × lower than where it stopped.
-    Returns the log: steps, FIRE stops, Newton iterations and factorisations, the residual
-    reached, seconds.
+    most `max_steps` steps), the first aiming at `newton_start` × the weight, each next one
+    10 × lower, down to `tol`, with every grain touching something. Between rounds, when only
+    a few grains are left above `tol` (or above the round's aim when it ran out of steps),
+    `balance_grains` moves them alone; when a round gained less than 2×, Newton (module
+    docstring). Returns the log: steps, FIRE stops, rounds followed by `balance_grains`,
+    Newton iterations and factorisations, the residual reached, seconds.
     """
     t0 = time.perf_counter()
     info = {"steps": 0, "fire_stops": 0, "newton_iterations": 0, "factorisations": 0,
-            "rounds": 0}
+            "rounds": 0, "balanced": 0}
     # rolling resistance is a damper in the engine (viscous below ω_c), not a static torque,
     # and the linear response has none: the static state is the one the springs balance
     rolling = (sim.material.get("rolling_friction"), sim.wall_material.get("rolling_friction"))
     sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
     res = last = np.inf
     aim = max(tol, newton_start)
-    for _ in range(rounds):
+    for k in range(rounds):
         info["rounds"] += 1
         steps, res, stops = fire_relax(sim, tol=aim, max_steps=max_steps, max_step=max_step,
-                                       method=method, progress=progress)
+                                       method=method, progress=progress, stall=STALL_CHUNKS)
         info["steps"] += steps
         info["fire_stops"] += stops
         F, T = sim.static_forces()
@@ -413,17 +554,26 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
             print(f"  FIRE: {steps} steps, residual {res:.3e}, {int((~touch).sum())} without contact")
         if res <= tol and touch.all():
             break
-        # Newton once the minimiser is close, or when a whole round gained less than 2×: a
-        # stalled minimiser (a grain's torque pinned just above `newton_start`, seen on a
-        # poured 250-grain cup: 1.7 M steps at 1.08e-3) is left to Newton, whose steps are
+        # a few grains left above `tol` (or, when the round ended on its step budget, above its
+        # aim): balanced one by one, the next round settles their neighbours
+        if k == rounds - 1:
+            break
+        if balance_grains(sim, tol):
+            info["balanced"] += 1
+            aim = tol
+            continue
+        if res > aim and balance_grains(sim, aim):
+            info["balanced"] += 1
+            continue
+        # Newton when a whole round gained less than 2× (many grains stalled); its steps are
         # accepted only when the residual falls
         stalled = res > 0.5 * last
         last = res
-        if (res < newton_start or stalled) and touch.all():
+        if stalled and touch.all():
             res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
             if res <= tol and touch.all():
                 break
-            aim = max(tol, min(res, aim) / 10)
+        aim = max(tol, min(res, aim) / 10)
     for mat, val in zip((sim.material, sim.wall_material), rolling, strict=True):
         if val is None:
             mat.pop("rolling_friction", None)

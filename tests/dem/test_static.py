@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from committed import committed_packing
 
 from simulators.dem.detect import box_walls
 from simulators.dem.engine import Simulation
@@ -18,9 +19,12 @@ from simulators.dem.protocols import _scale_load, stiffen_exact
 from simulators.dem.response import linear_response
 from simulators.dem.static import (
     NotStaticError,
+    _lever_arms,
     _load_coupling,
+    _move_grain,
     _restore,
     _save,
+    balance_grains,
     fire_relax,
     make_static,
     static_report,
@@ -239,3 +243,85 @@ def test_a_rejected_step_does_not_reach_the_saved_state():
         sim.x += step
         _restore(sim, state)
         np.testing.assert_array_equal(sim.x, original)
+
+
+def _two_contact_grains(sim):
+    """The packing in the simulation's order and its grains on two contacts, neither sliding."""
+    pk = sim.to_packing(original_order=False)
+    n = len(sim.r)
+    pc, wc = pk.contacts, pk.wall_contacts
+    z = np.bincount(pc.pairs.ravel(), minlength=n) + np.bincount(wc.particle, minlength=n)
+    sliding = np.zeros(n, bool)
+    sliding[pc.pairs[pc.sliding].ravel()] = True
+    sliding[wc.particle[wc.sliding]] = True
+    return pk, np.flatnonzero((z == 2) & ~sliding)
+
+
+def _springs_of(pk, g):
+    """Mindlin springs of grain g's contacts, keyed by the other body."""
+    pc, wc = pk.contacts, pk.wall_contacts
+    out = {("p", int(a if b == g else b)): pc.tangential_spring[k]
+           for k, (a, b) in enumerate(pc.pairs) if g in (a, b)}
+    out.update({("w", int(wc.wall[k])): wc.tangential_spring[k]
+                for k in np.flatnonzero(wc.particle == g)})
+    return out
+
+
+def test_a_roll_about_the_line_through_two_contacts_moves_neither_contact_point():
+    """u = φ ê × (x − c₁), θ = φ ê with ê along c₂ − c₁: both contact points of the grain stay
+    where they are, so its Mindlin springs change only at second order in φ; a turn by the same
+    angle about the perpendicular axis n₁ × ê slides them by ≈ a φ."""
+    sim = Simulation.from_packing(committed_packing("cup500"), damping={"restitution": 0.5})
+    pk, two = _two_contact_grains(sim)
+    assert len(two) >= 3
+    phi = 1e-6
+    for g in two[:3]:
+        arms = _lever_arms(pk, g)
+        e = (arms[1] - arms[0]) / np.linalg.norm(arms[1] - arms[0])
+        before = _springs_of(pk, g)
+        state = _save(sim)
+        _move_grain(sim, g, phi * np.cross(e, -arms[0]), phi * e)
+        rolled = _springs_of(sim.to_packing(original_order=False), g)
+        _restore(sim, state)
+        axis = np.cross(arms[0], e) / np.linalg.norm(np.cross(arms[0], e))
+        _move_grain(sim, g, np.zeros(3), phi * axis)
+        turned = _springs_of(sim.to_packing(original_order=False), g)
+        _restore(sim, state)
+        sim.static_forces()
+        d_roll = max(np.linalg.norm(rolled[k] - before[k]) for k in before)
+        d_turn = max(np.linalg.norm(turned[k] - before[k]) for k in before)
+        a = float(np.linalg.norm(arms[0]))
+        assert d_turn == pytest.approx(a * phi, rel=0.5)
+        assert d_roll < 1e-4 * d_turn
+
+
+def test_balance_grains_moves_only_the_grains_off_balance():
+    """Three two-contact grains of the static committed cup rolled off balance (their
+    residual, and their neighbours', 2e-5–1.3e-4 of a weight): `balance_grains` brings each
+    rolled grain below the 1e-5 asked (measured ≤ 1.1e-6), lowers the largest residual, and
+    moves no grain that was in balance."""
+    sim = Simulation.from_packing(committed_packing("cup500"), damping={"restitution": 0.5})
+    for mat in (sim.material, sim.wall_material):
+        mat["rolling_friction"] = 0.0
+    pk, two = _two_contact_grains(sim)
+    w = sim.m * 9.81
+
+    def residual():
+        F, T = sim.static_forces()
+        return np.maximum(np.linalg.norm(F, axis=1) / w, np.linalg.norm(T, axis=1) / (w * sim.r))
+
+    for g in two[:3]:
+        arms = _lever_arms(pk, g)
+        e = (arms[1] - arms[0]) / np.linalg.norm(arms[1] - arms[0])
+        _move_grain(sim, g, 1e-4 * np.cross(e, -arms[0]), 1e-4 * e)
+    off = residual()
+    bad = np.flatnonzero(off > 1e-5)
+    assert set(two[:3]) & set(bad)
+    x0 = sim.x.copy()
+    assert balance_grains(sim, 1e-5) >= 3
+    after = residual()
+    rolled = np.intersect1d(bad, two[:3])
+    assert np.all(after[rolled] < 1e-5)
+    assert after.max() < 0.7 * off.max()
+    still = np.setdiff1d(np.arange(len(sim.r)), bad)
+    np.testing.assert_array_equal(sim.x[still], x0[still])
