@@ -54,8 +54,8 @@ def prepared(n, seed, engine, ranks, out):
     return pk
 
 
-def measure(pk):
-    m = effective_mass(pk, 2 * np.pi * F_GRID)
+def measure(pk, rom_tol):
+    m = effective_mass(pk, 2 * np.pi * F_GRID, rom_tol=rom_tol)
     m1 = effective_mass(pk, 2 * np.pi * np.array([1.0]), method="direct")[0]
     n = len(pk)
     z = np.bincount(pk.contacts.pairs.ravel(), minlength=n) + np.bincount(
@@ -72,6 +72,11 @@ def main(argv=None):
     ap.add_argument("--n", type=int, default=2000)
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     ap.add_argument("--ranks", type=int, default=1)
+    ap.add_argument("--lammps-seeds", type=int, nargs="*", default=None,
+                    help="the seeds LAMMPS prepares (default all of --seeds)")
+    ap.add_argument("--rom-tol", type=float, default=1e-3,
+                    help="tolerance of the reduced model giving f_g (default 1e-3: the peak of |M̃|"
+                         " needs no more)")
     ap.add_argument("--out", type=Path, default=None)
     a = ap.parse_args(argv)
     if shutil.which("lmp") is None:
@@ -85,15 +90,21 @@ def main(argv=None):
     res = {"numba": [], "lammps": []}
     for seed in a.seeds:
         for engine in ("numba", "lammps"):
+            if engine == "lammps" and a.lammps_seeds is not None and seed not in a.lammps_seeds:
+                continue
             pk = prepared(a.n, seed, engine, a.ranks, out)
             if pk is None:
                 continue
-            r = measure(pk)
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = measure(pk, a.rom_tol)
+            r["seed"] = seed
             res[engine].append(r)
             b = pk.provenance["bench"]
             print(f"{engine:7s} {seed:4d} {b['wall_s']:8.0f} {b['cpu_s']:8.0f} {r['z']:5.2f} "
                   f"{r['z_touching']:5.2f} {r['lonely']:6d} {r['below4']:6.3f} "
-                  f"{r['force']:8.2g} {r['f_g']:8.1f} {r['m_1hz']:10.5f}", flush=True)
+                  f"{r['force']:8.2g} {r['f_g']:8.1f} {r['m_1hz']:10.5f}"
+                  f"   (response {time.perf_counter() - t0:.0f} s, {time.process_time() - c0:.0f} s CPU)",
+                  flush=True)
     stats = {}
     for engine, rs in res.items():
         if not rs:
@@ -103,10 +114,16 @@ def main(argv=None):
         stats[engine] = (fg.mean(), fg.std(ddof=1) if len(fg) > 1 else float("nan"))
         print(f"{engine}: f_g = {stats[engine][0]:.1f} ± {stats[engine][1]:.1f} Hz "
               f"({len(fg)} fillings)")
+    spread = np.nanmax([stats["lammps"][1], stats["numba"][1]])
     d = stats["lammps"][0] - stats["numba"][0]
-    spread = max(stats["lammps"][1], stats["numba"][1])
-    print(f"difference lammps − numba: {d:+.1f} Hz against a spread of {spread:.1f} Hz "
+    print(f"difference of the means lammps − numba: {d:+.1f} Hz against a spread of {spread:.1f} Hz "
           f"({'within' if abs(d) <= spread else 'outside'} the spread)")
+    numba_by_seed = {r["seed"]: r["f_g"] for r in res["numba"]}
+    for r in res["lammps"]:
+        if r["seed"] in numba_by_seed:
+            d = r["f_g"] - numba_by_seed[r["seed"]]
+            print(f"seed {r['seed']}: lammps − numba (the same scene) {d:+.1f} Hz against the spread "
+                  f"{spread:.1f} Hz ({'within' if abs(d) <= spread else 'outside'})")
     print(f"packings in {out}")
     return 0
 

@@ -395,9 +395,9 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     _set_damping(sim, e, 0.0)
     info = []
 
-    def minimise(tol, crossings, rounds=1, start=1e-3):
+    def minimise(tol, crossings, rounds=1, start=1e-3, balance=False):
         return settle_static(sim, tol=tol, newton_start=max(tol, start), rounds=rounds,
-                             method=method,
+                             method=method, balance=balance,
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
@@ -410,14 +410,17 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
         if mobilise:
             info.append({"mobilise_steps": _gravity_cycle(sim, low_gravity, mobilise, minimise,
                                                           step_tol, step_crossings)})
-        info.append({"soft_static": minimise(soft_tol, static_crossings, soft_rounds)})
+        info.append({"soft_static": minimise(soft_tol, static_crossings, soft_rounds,
+                                             balance=True)})
         info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})
-        info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
+        info.append(minimise(static_tol, static_crossings, static_rounds, newton_start,
+                             balance=True))
         return info
     steps = _gravity_cycle(sim, low_gravity, stiffen_steps, minimise, step_tol, step_crossings,
                            up_steps=ramp_steps, stiffness=1.0)
     info.append({"stiffen_and_ramp_steps": steps})
-    info.append(minimise(static_tol, static_crossings, static_rounds, newton_start))
+    info.append(minimise(static_tol, static_crossings, static_rounds, newton_start,
+                         balance=True))
     return info
 
 

@@ -62,6 +62,8 @@ MASS_SCALING = 0.05
 # `settle_static`'s rounds end when the residual fell by < 10 % over this many chunks (500
 # steps each): the grains still moving are then left to `balance_grains`, or to Newton
 STALL_CHUNKS = 4
+# at most this many `balance_grains` calls per `settle_static`
+MAX_BALANCING = 8
 
 __all__ = ["NotStaticError", "static_report", "make_static", "settle_static", "tangent_stiffness"]
 
@@ -323,7 +325,8 @@ def _roll(sim, g, arms, F, T, iterations=12):
     """Roll a two-contact grain about the line through its contact points (u = φ ê × (x − c₁),
     θ = φ ê: neither contact point moves, so no spring changes) to where the virtual work
     along that mode, Q = F·(ê × (x − c₁)) + T·ê, vanishes: secant iterations on the engine's
-    own forces. Returns the forces after the roll."""
+    own forces; a balance where Q grows along the roll (unstable) is not taken. Returns the
+    forces after the roll."""
     e = arms[1] - arms[0]
     e /= np.linalg.norm(e)
     along = np.cross(e, -arms[0])
@@ -343,6 +346,8 @@ def _roll(sim, g, arms, F, T, iterations=12):
             break
         pa, qa, pb = pb, qb, pb - qb * (pb - pa) / (qb - qa)
         qb = work(pb)
+    if qb != qa and (qb - qa) / (pb - pa) > 0:
+        return F, T              # a balance the roll moves away from (unstable): not taken
     return _move_grain(sim, g, pb * along, pb * e)
 
 
@@ -443,9 +448,10 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     the adaptive step, grain k's inertial mass and moment are × f_k = rate_k / max rate
     (`Simulation.contact_rates`; 1 without contacts), re-evaluated with the step, and the
     contact dampers are off (sized for the true masses, they would be unstable at f m). With
-    `stall` (chunks) it also stops when the residual fell by less than 10 % over the last
+    `stall` (chunks) it also stops when the residual fell, but by less than 10 %, over the last
     `stall` chunks with only a few grains (`_few_grains`) above `tol`: a minimiser crawling
-    along the soft modes of those grains (`balance_grains`).
+    along the soft modes of those grains (`balance_grains`); a residual that grows (grains
+    rolling elsewhere) is left to run.
     Measured (one filling each): `relax` on a poured 500-grain cup stiffened by 10 + 5 dynamic
     steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
     cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE
@@ -508,7 +514,8 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             log.append((sim.steps, res, sim.grains_without_contact))
         if res < tol and sim.grains_without_contact == 0:
             break
-        if (stall and len(history) > stall and res > 0.9 * history[-1 - stall]
+        if (stall and len(history) > stall
+                and 0.9 * history[-1 - stall] < res <= history[-1 - stall]
                 and _few_above(sim, w, tol)):
             break
     stops = int(sim.fire[7])
@@ -520,15 +527,18 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
 
 
 def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_start=1e-3,
-                  max_newton=20, rounds=4, max_step=None, method="fire", progress=None,
-                  verbose=False):
+                  max_newton=20, rounds=4, max_step=None, method="fire", balance=True,
+                  progress=None, verbose=False):
     """Take the running simulation `sim` (true stiffness) to a static state in place.
 
     Rounds (at most `rounds`) of local damping or FIRE (`method`, rolling resistance off, at
     most `max_steps` steps), the first aiming at `newton_start` × the weight, each next one
     10 × lower, down to `tol`, with every grain touching something. Between rounds, when only
     a few grains are left above `tol` (or above the round's aim when it ran out of steps),
-    `balance_grains` moves them alone; when a round gained less than 2×, Newton (module
+    `balance_grains` moves them alone (at most ``MAX_BALANCING`` times; when the round after
+    it ends above 3 × the residual it started from, it is undone and not tried again, and the
+    rounds then run to their aim or step budget as before); when a round gained less than
+    2×, Newton (module
     docstring). Returns the log: steps, FIRE stops, rounds followed by `balance_grains`,
     Newton iterations and factorisations, the residual reached, seconds.
     """
@@ -541,10 +551,12 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
     sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
     res = last = np.inf
     aim = max(tol, newton_start)
+    balancing, undo = bool(balance), None
     for k in range(rounds):
         info["rounds"] += 1
         steps, res, stops = fire_relax(sim, tol=aim, max_steps=max_steps, max_step=max_step,
-                                       method=method, progress=progress, stall=STALL_CHUNKS)
+                                       method=method, progress=progress,
+                                       stall=STALL_CHUNKS if balancing and k < rounds - 1 else None)
         info["steps"] += steps
         info["fire_stops"] += stops
         F, T = sim.static_forces()
@@ -554,22 +566,37 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
             print(f"  FIRE: {steps} steps, residual {res:.3e}, {int((~touch).sum())} without contact")
         if res <= tol and touch.all():
             break
-        # a few grains left above `tol` (or, when the round ended on its step budget, above its
-        # aim): balanced one by one, the next round settles their neighbours
+        if undo is not None and res > 3 * undo[1]:
+            # the round after the last balancing ended well above where it started (the moved
+            # grains' neighbours did not settle): undone, and left to the minimiser from there
+            _restore(sim, undo[0])
+            F, T = sim.static_forces()
+            pk, touch = _touching(sim)
+            res = _residual(sim, F, T, touch)
+            balancing = False
+            info["balancing_undone"] = True
+        undo = None
         if k == rounds - 1:
             break
-        if balance_grains(sim, tol):
-            info["balanced"] += 1
-            aim = tol
-            continue
-        if res > aim and balance_grains(sim, aim):
-            info["balanced"] += 1
-            continue
+        # a few grains left above `tol` (or, when the round ended on its step budget, above its
+        # aim): balanced one by one, the next round settles their neighbours
+        if balancing and info["balanced"] >= MAX_BALANCING:
+            balancing = False
+        if balancing:
+            state = _save(sim, moving=True)
+            if balance_grains(sim, tol):
+                info["balanced"] += 1
+                undo, aim = (state, res), tol
+                continue
+            if res > aim and balance_grains(sim, aim):
+                info["balanced"] += 1
+                undo = (state, res)
+                continue
         # Newton when a whole round gained less than 2× (many grains stalled); its steps are
         # accepted only when the residual falls
         stalled = res > 0.5 * last
         last = res
-        if stalled and touch.all():
+        if (stalled or (not balance and res < newton_start)) and touch.all():
             res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
             if res <= tol and touch.all():
                 break
