@@ -36,8 +36,13 @@ network couple to the vertical drive; at a static state Σ m g·φ = 0 for every
    (`Simulation.displace`: positions moved, Mindlin springs advanced by the contact points'
    tangential displacement and capped at Coulomb, exactly as in a time step), so friction
    and its history stay the engine's. Levenberg–Marquardt damping (K + λ k̄ I), steps
-   backtracked (1, ½, ¼) and accepted only when the largest residual falls;
-3. if Newton stalls, back to 1 aiming 10 × lower (at most ``rounds`` rounds).
+   backtracked (1, ½, ¼) and accepted only when the largest residual falls. With the kink of
+   the Coulomb cap, where many contacts of a static packing sit, it converges slowly; since
+   numba-6 (``balance=True``) it runs only when a whole round of 1 gained less than 2×, and
+   the few grains a round leaves above the aim are balanced one at a time, their neighbours
+   held (`balance_grains`: a grain on two contacts rolled about its contact line, then
+   Newton on each grain's own 6 × 6 Jacobian);
+3. back to 1 aiming 10 × lower (at most ``rounds`` rounds).
 
 It raises `NotStaticError` naming the number that missed.
 """
@@ -389,7 +394,8 @@ def balance_grains(sim, tol, max_grains=None):
     steps to go from 6.6e-5 to 1e-5 of a weight, every other grain below 3e-6 after 2 k): it
     is rolled to balance (`_roll`); then every such grain gets Newton steps on its stiff
     directions (`_stiff_newton`). A move is kept when the grain's residual falls. The
-    neighbours' small imbalance is left to the minimiser. Only when at most `max_grains`
+    neighbours' small imbalance is left to the minimiser (module docstring, step 2). Only
+    when at most `max_grains`
     (default max(20, n/100)) grains are above `tol`. Returns the number of grains moved."""
     F, T = sim.static_forces()
     w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
