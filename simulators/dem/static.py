@@ -154,12 +154,19 @@ def _describe(rep):
 
 
 # ---------------------------------------------------------------- the solver
+def _weights(sim):
+    return sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
+
+
+def _grain_residuals(sim, F, T):
+    """max(|F|/(m g), |T|/(m g r)) of every grain."""
+    w = _weights(sim)
+    return np.maximum(np.linalg.norm(F, axis=1) / w, np.linalg.norm(T, axis=1) / (w * sim.r))
+
+
 def _residual(sim, F, T, touching):
     """Largest |F|/(m g) and |T|/(m g r) over the grains that touch something."""
-    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
-    rf = np.linalg.norm(F, axis=1) / w
-    rt = np.linalg.norm(T, axis=1) / (w * sim.r)
-    return float(max(np.max(rf[touching], initial=0.0), np.max(rt[touching], initial=0.0)))
+    return float(np.max(_grain_residuals(sim, F, T)[touching], initial=0.0))
 
 
 def _touching(sim):
@@ -335,7 +342,7 @@ def _roll(sim, g, arms, F, T, iterations=12):
     e = arms[1] - arms[0]
     e /= np.linalg.norm(e)
     along = np.cross(e, -arms[0])
-    scale = sim.m[g] * 9.81 * sim.r[g]
+    scale = _weights(sim)[g] * sim.r[g]
 
     def work(phi):
         state = _save(sim)
@@ -359,7 +366,7 @@ def _roll(sim, g, arms, F, T, iterations=12):
 def _stiff_newton(sim, g, F, T, overlap, iterations=4):
     """Newton on grain g's 6 × 6 finite-difference Jacobian (neighbours held); directions it
     hardly resists (a roll) are left out (least squares, rcond 1e-4). Steps are kept only when
-    the grain's residual falls. Returns the forces."""
+    the grain's residual falls. Returns the forces at the state it ends in."""
     r = sim.r[g]
     eps = 1e-3 * overlap
     R = _grain_loads(sim, g, F, T)
@@ -382,7 +389,7 @@ def _stiff_newton(sim, g, F, T, overlap, iterations=4):
             _restore(sim, state)
             break
         F, T, R = F2, T2, R2
-    return sim.static_forces()
+    return F, T
 
 
 def balance_grains(sim, tol, max_grains=None):
@@ -393,13 +400,11 @@ def balance_grains(sim, tol, max_grains=None):
     along which the minimisers crawl (the default 5 000-grain cup: two such grains took 67 k
     steps to go from 6.6e-5 to 1e-5 of a weight, every other grain below 3e-6 after 2 k): it
     is rolled to balance (`_roll`); then every such grain gets Newton steps on its stiff
-    directions (`_stiff_newton`). A move is kept when the grain's residual falls. The
-    neighbours' small imbalance is left to the minimiser (module docstring, step 2). Only
-    when at most `max_grains`
+    directions (`_stiff_newton`). A move is kept when the grain's residual falls; the
+    neighbours' small imbalance is left to the minimiser. Only when at most `max_grains`
     (default max(20, n/100)) grains are above `tol`. Returns the number of grains moved."""
     F, T = sim.static_forces()
-    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
-    res = np.maximum(np.linalg.norm(F, axis=1) / w, np.linalg.norm(T, axis=1) / (w * sim.r))
+    res = _grain_residuals(sim, F, T)
     bad = np.flatnonzero(res > tol)
     limit = _few_grains(len(sim.r)) if max_grains is None else max_grains
     if not len(bad) or len(bad) > limit:
@@ -413,13 +418,12 @@ def balance_grains(sim, tol, max_grains=None):
         arms = _lever_arms(pk, g)
         F2, T2 = (_roll(sim, g, arms, F, T) if len(arms) == 2 else (F, T))
         F2, T2 = _stiff_newton(sim, g, F2, T2, overlap)
-        after = max(np.linalg.norm(F2[g]) / w[g], np.linalg.norm(T2[g]) / (w[g] * sim.r[g]))
+        after = _grain_residuals(sim, F2, T2)[g]
         if np.isfinite(after) and after < res[g]:
             F, T = F2, T2
             moved += 1
         else:
-            _restore(sim, state)
-            F, T = sim.static_forces()
+            _restore(sim, state)     # back to the state whose forces are F, T
     return moved
 
 
@@ -428,18 +432,15 @@ def _few_grains(n):
     return max(20, n // 100)
 
 
-def _few_above(sim, w, tol):
+def _few_above(sim, tol):
     """Whether at most `_few_grains` grains were above `tol` at the last step."""
-    rf = np.linalg.norm(sim.fout[:, :3], axis=1) / w
-    rt = np.linalg.norm(sim.fout[:, 3:], axis=1) / (w * sim.r)
-    return int(np.sum(np.maximum(rf, rt) > tol)) <= _few_grains(len(w))
+    res = _grain_residuals(sim, sim.fout[:, :3], sim.fout[:, 3:])
+    return int(np.sum(res > tol)) <= _few_grains(len(res))
 
 
-def _loads_residual(sim, w):
+def _loads_residual(sim):
     """Largest |F|/(m g), |T|/(m g r) of the last step (the kernel's `fout`)."""
-    rf = np.linalg.norm(sim.fout[:, :3], axis=1) / w
-    rt = np.linalg.norm(sim.fout[:, 3:], axis=1) / (w * sim.r)
-    return float(max(rf.max(), rt.max()))
+    return float(np.max(_grain_residuals(sim, sim.fout[:, :3], sim.fout[:, 3:])))
 
 
 def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, log=None,
@@ -462,7 +463,6 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
     cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE
     stops)."""
-    w = sim.m * (float(np.linalg.norm(sim.gravity)) or 9.81)
     if method == "fire":
         sim.start_fire(2.0 if max_step is None else max_step)
     elif method == "local":
@@ -514,7 +514,7 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             sim.beta, sim.beta_w = betas
             sim.dt = dt0
             continue
-        res = _loads_residual(sim, w)
+        res = _loads_residual(sim)
         history.append(res)
         if log is not None:
             log.append((sim.steps, res, sim.grains_without_contact))
@@ -522,7 +522,7 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             break
         if (stall and len(history) > stall
                 and 0.9 * history[-1 - stall] < res <= history[-1 - stall]
-                and _few_above(sim, w, tol)):
+                and _few_above(sim, tol)):
             break
     stops = int(sim.fire[7])
     sim.scale_masses(None)
@@ -539,14 +539,15 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
 
     Rounds (at most `rounds`) of local damping or FIRE (`method`, rolling resistance off, at
     most `max_steps` steps), the first aiming at `newton_start` × the weight, each next one
-    10 × lower, down to `tol`, with every grain touching something. Between rounds, when only
-    a few grains are left above `tol` (or above the round's aim when it ran out of steps),
-    `balance_grains` moves them alone (at most ``MAX_BALANCING`` times; when the round after
-    it ends above 3 × the residual it started from, it is undone and not tried again, and the
-    rounds then run to their aim or step budget as before); when a round gained less than
-    2×, Newton (module
-    docstring). Returns the log: steps, FIRE stops, rounds followed by `balance_grains`,
-    Newton iterations and factorisations, the residual reached, seconds.
+    10 × lower, down to `tol`, with every grain touching something. With `balance`, between
+    rounds, when only a few grains are left above `tol` (or above the round's aim when it ran
+    out of steps or stalled), `balance_grains` moves them alone (at most ``MAX_BALANCING``
+    times; when the round after it ends above 3 × the residual it started from, it is undone
+    and not tried again, and the rounds then run to their aim or step budget), and Newton
+    (module docstring) runs when a round gained less than 2×. Without `balance` (`relax`'s
+    soft stages) as before numba-6: Newton also once the residual is below `newton_start`, and
+    the aim lowered only after Newton. Returns the log: steps, FIRE stops, rounds followed by
+    `balance_grains`, Newton iterations and factorisations, the residual reached, seconds.
     """
     t0 = time.perf_counter()
     info = {"steps": 0, "fire_stops": 0, "newton_iterations": 0, "factorisations": 0,
@@ -606,7 +607,9 @@ def settle_static(sim, *, tol=0.1 * C.STATIC_FORCE, max_steps=200_000, newton_st
             res, touch = _newton(sim, tol, max_newton, info, verbose=verbose)
             if res <= tol and touch.all():
                 break
-        aim = max(tol, min(res, aim) / 10)
+            aim = max(tol, min(res, aim) / 10)
+        elif balance:
+            aim = max(tol, min(res, aim) / 10)
     for mat, val in zip((sim.material, sim.wall_material), rolling, strict=True):
         if val is None:
             mat.pop("rolling_friction", None)
