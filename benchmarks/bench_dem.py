@@ -84,7 +84,7 @@ def run_ours(name, nsteps, threads=1):
                      box_walls(L, L), damping={"restitution": E_REST}, velocities=a["v"],
                      angular_velocities=a["omega"], dt_fraction=0.15, skin=0.1 * 2 * R)
     assert abs(sim.dt - 0.15 * law.rayleigh_time(R, RHO, E, NU)) < 1e-18
-    sim.threads = threads  # 1: the single-pass loop, ≥ 2: the two-phase one (an older tree: unused)
+    sim.threads = threads  # 1: the single-pass loop, ≥ 2: the parallel one (an older tree: unused)
     sim.run(1000)  # warm-up (and compilation, if not cached)
     l0 = load()
     c0 = time.process_time()

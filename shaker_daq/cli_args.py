@@ -101,7 +101,7 @@ def build_parser():
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scene", choices=DEMO_SCENES, default="granular",
                    help="granular: the analytic column; granular-dem: the DEM packing (the "
-                        "first run prepares it, ~10 min, and builds its reduced model, ~1-2 min; "
+                        "first run prepares it, ~2 min, and builds its reduced model, ~1-2 min; "
                         "both are cached)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--config", metavar="FILE.toml", default=argparse.SUPPRESS,

@@ -8,7 +8,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 # numba's pool (read when numba is first imported): three threads, for the engine's test of
-# the two-phase loop on 2 and 3 threads; the engine sets its own count per run (`threads`)
+# the parallel loop on 2 and 3 threads; the engine sets its own count per run (`threads`)
 os.environ.setdefault("NUMBA_NUM_THREADS", "3")
 
 

@@ -18,9 +18,9 @@ TUNGSTEN = {"young": 411e9, "poisson": 0.28, "density": paper.TUNGSTEN_DENSITY, 
 ALUMINIUM = {"young": 70e9, "poisson": 0.33, "friction": 0.5}
 
 # numba threads of the engine's step loop (`simulators.dem.engine.Simulation`, ``threads``):
-# 1 the single-pass loop, ≥ 2 the two-phase parallel one (results the same bit for bit for
-# any count ≥ 2: `kernels.run_steps`). One by default: the single pass is the faster per
-# core, and on a machine shared by several jobs a second thread waits at every barrier
+# 1 the single-pass loop, ≥ 2 the parallel (slab) one (results the same bit for bit for any
+# count ≥ 2: `kernels.run_steps`). One by default: on a machine shared by several jobs a
+# second thread waits at every barrier
 THREADS = int(os.environ.get("SHAKER_DAQ_DEM_THREADS", "1"))
 
 # timestep as a fraction of the Rayleigh time, and the neighbour skin in diameters

@@ -70,8 +70,9 @@ class Simulation:
         `set_stiffness`).
     threads : numba threads of the step loop (default `config.THREADS`, at most numba's
         pool, ``NUMBA_NUM_THREADS``): 1, the single-pass loop (the fastest on one core); 2 or
-        more, the two-phase parallel loop, whose results are the same bit for bit for any
-        number ≥ 2 and differ from one thread's by round-off (`kernels.run_steps`).
+        more, the parallel loop (the same pass cut into slabs of grains), whose results are
+        the same bit for bit for any number ≥ 2 and differ from one thread's by round-off
+        (`kernels.run_steps`).
     """
 
     def __init__(self, positions, radii, material, wall_material, walls, *, bodies=(),
@@ -324,7 +325,7 @@ class Simulation:
 
     # ------------------------------------------------------------------ running
     def _step_kernel(self, *args):
-        """`kernels.run_steps`: one thread, the single-pass loop; more, the two-phase loop on
+        """`kernels.run_steps`: one thread, the single-pass loop; more, the slab loop on
         `threads` numba threads (at most numba's pool; numba's count restored after)."""
         k = self._kernels()
         before = numba.get_num_threads()

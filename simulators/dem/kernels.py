@@ -37,10 +37,14 @@ from simulators.dem import config as C
 # FIRE (run_steps): steps of positive power before the step grows, growth, cut, mixing
 FIRE_NMIN, FIRE_INC, FIRE_DEC, FIRE_ALPHA, FIRE_FALPHA, FIRE_DTMIN = 5, 1.1, 0.5, 0.1, 0.99, 0.02
 FIRE_LEN = 8
-# grains per block of the parallel sweeps (`run_steps`): the unit of work of a thread and of
-# the partial sums, so that the result does not depend on the number of threads
+# grains per block of the parallel sweeps (`run_steps`): the unit of the partial sums, so
+# that the result does not depend on the number of threads
 BLOCK = 64
-# per-block sums of `_grain_step`: FIRE's power and norms, then the diagnostics
+# blocks per slab of the parallel loop: a slab (a range of grains in the engine's z-major cell
+# order, ≈ 4 layers of the default cup) is the unit of work of a thread; its pairs with the
+# next slab are summed in a second sweep, even slabs, then odd ones
+SLAB_BLOCKS = 8
+# per-block sums of `_own_forces` and `_kick_drift`: FIRE's power and norms, the diagnostics
 _S_PW, _S_SV, _S_SF, _S_SW, _S_ST, _S_KE, _S_KER = 0, 1, 2, 3, 4, 5, 6
 _S_FMAX, _S_VMAX, _S_DMAX, _S_LONELY, _S_FSUM, _S_NCONT = 7, 8, 9, 10, 11, 12
 _S_LEN = 13
@@ -590,20 +594,20 @@ def _kick_drift(lo, hi, b, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, 
 
 
 @njit(**_JIT)
-def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, sf, act, wtype, wpt,
+def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, wpt,
                  wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw, fon,
                  local_damp, last, fout, bsum, bwf):
     """One step, the pairs in a single pass over the half list (one thread): every grain's own
     forces (`_own_forces`), then row by row the pairs, each added to both grains' ``f``, ``t``
     at once (`_pair_rows`), then every grain moved (`_kick_drift`). The sums go to
-    ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block); ``sf``, ``act`` unused."""
+    ``bsum[0]``, the wall forces to ``bwf[0]`` (a single block)."""
     n = x.shape[0]
     bsum[0, :] = 0.0
     bwf[0, :, :] = 0.0
     _own_forces(0, n, 0, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody, whist,
                 boff, bvel, P, dt, last, fout, bsum, bwf)
-    fsum, ncont = _pair_rows(0, n, x, v, w, r, m, off, nbr, hist, P, dt, last, True, f, t,
-                             fout, sf, act)
+    fsum, ncont = _pair_rows(0, n, off[:n], off[1:], x, v, w, r, m, nbr, hist, P, dt, last,
+                             f, t, fout)
     bsum[0, _S_FSUM] += fsum
     bsum[0, _S_NCONT] += ncont
     _kick_drift(0, n, 0, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw, fon,
@@ -611,34 +615,34 @@ def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, sf, act,
 
 
 @njit(**_JIT)
-def reverse_list(off, nbr):
-    """The transpose of the half list (CSR): for each grain j, the slots s (ascending) of the
-    rows i < j that hold j — where `_grain_step` gathers the forces on j."""
+def slab_splits(off, nbr, slab):
+    """Where each row of the half list leaves its slab (grains k·slab … (k + 1)·slab − 1):
+    ``a[i]`` the first slot whose j lies beyond row i's slab, ``c[i]`` the first beyond the
+    next one (rows are sorted). The parallel loop sums slots off[i] … a[i] − 1 by slab,
+    a[i] … c[i] − 1 by pairs of slabs and c[i] … off[i + 1] − 1 (none in a sorted packing)
+    in one sweep."""
     n = off.shape[0] - 1
-    roff = np.zeros(n + 1, np.int64)
-    for s in range(nbr.shape[0]):
-        roff[nbr[s] + 1] += 1
+    a = np.empty(n, np.int64)
+    c = np.empty(n, np.int64)
     for i in range(n):
-        roff[i + 1] += roff[i]
-    pos = roff[:n].copy()
-    rslot = np.empty(nbr.shape[0], np.int64)
-    for i in range(n):
-        for s in range(off[i], off[i + 1]):
-            j = nbr[s]
-            rslot[pos[j]] = s
-            pos[j] += 1
-    return roff, rslot
+        k = i // slab
+        s = off[i]
+        e = off[i + 1]
+        while s < e and nbr[s] < (k + 1) * slab:
+            s += 1
+        a[i] = s
+        while s < e and nbr[s] < (k + 2) * slab:
+            s += 1
+        c[i] = s
+    return a, c
 
 
 @njit(**_JIT)
-def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t, fout, sf,
-               act):
-    """Rows lo … hi − 1 of the half list, every contact by `_pair_contact` (``hist``
-    advanced). With ``scatter`` (the single pass) its force and torques added at once to
-    both grains' ``f``, ``t`` (and counted in ``fout[:, 0]`` at the last step); without (the
-    two-phase loop) stored per slot s (i → j): ``sf[s, :3]`` the force on j (on i the
-    opposite), ``sf[s, 3:6]`` the torque on i, ``sf[s, 6:9]`` on j, ``act[s]`` 1 if
-    touching. Returns the sum of the Hertz forces and their count at the last step."""
+def _pair_rows(lo, hi, first, stop, x, v, w, r, m, nbr, hist, P, dt, last, f, t, fout):
+    """Rows lo … hi − 1 of the half list, slots first[i] … stop[i] − 1: every contact by
+    `_pair_contact` (``hist`` advanced), its force and torques added at once to both grains'
+    ``f``, ``t`` (and counted in ``fout[:, 0]`` at the last step). Returns the sum of the
+    Hertz forces and their count at the last step."""
     Es = P[C.E_STAR]
     Gs = P[C.G_STAR]
     beta = P[C.BETA]
@@ -649,6 +653,8 @@ def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t
     fsum = 0.0
     ncont = 0.0
     for i in range(lo, hi):
+        if first[i] >= stop[i]:
+            continue
         ri = r[i]
         mi = m[i]
         xi0 = x[i, 0]
@@ -666,7 +672,7 @@ def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t
         tx = 0.0
         ty = 0.0
         tz = 0.0
-        for s in range(off[i], off[i + 1]):
+        for s in range(first[i], stop[i]):
             j = nbr[s]
             touch, h0, h1, h2, F0, F1, F2, ti0, ti1, ti2, tj0, tj1, tj2, fne = _pair_contact(
                 ri, r[j], mi, m[j], x[j, 0] - xi0, x[j, 1] - xi1, x[j, 2] - xi2, vi0, vi1, vi2,
@@ -675,24 +681,13 @@ def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t
             hist[s, 0] = h0
             hist[s, 1] = h1
             hist[s, 2] = h2
-            if last and touch:
-                fsum += fne
-                ncont += 1.0
-            if not scatter:
-                act[s] = touch
-                if touch:
-                    sf[s, 0] = F0
-                    sf[s, 1] = F1
-                    sf[s, 2] = F2
-                    sf[s, 3] = ti0
-                    sf[s, 4] = ti1
-                    sf[s, 5] = ti2
-                    sf[s, 6] = tj0
-                    sf[s, 7] = tj1
-                    sf[s, 8] = tj2
-                continue
             if not touch:
                 continue
+            if last:
+                fsum += fne
+                ncont += 1.0
+                fout[i, 0] += 1.0
+                fout[j, 0] += 1.0
             fx -= F0
             fy -= F1
             fz -= F2
@@ -705,106 +700,84 @@ def _pair_rows(lo, hi, x, v, w, r, m, off, nbr, hist, P, dt, last, scatter, f, t
             t[j, 0] += tj0
             t[j, 1] += tj1
             t[j, 2] += tj2
-            if last:
-                fout[i, 0] += 1.0
-                fout[j, 0] += 1.0
-        if scatter:
-            f[i, 0] += fx
-            f[i, 1] += fy
-            f[i, 2] += fz
-            t[i, 0] += tx
-            t[i, 1] += ty
-            t[i, 2] += tz
+        f[i, 0] += fx
+        f[i, 1] += fy
+        f[i, 2] += fz
+        t[i, 0] += tx
+        t[i, 1] += ty
+        t[i, 2] += tz
     return fsum, ncont
 
 
 @njit(parallel=True, **_JIT)
-def _pair_forces(nblk, x, v, w, f, t, r, m, off, nbr, hist, sf, act, bpair, P, dt, last, fout):
-    """Phase 1 of a two-phase step: the contacts of the half list stored per slot
-    (`_pair_rows`), in parallel over blocks of ``BLOCK`` rows; ``bpair[b]`` the block's sum
-    of Hertz forces and their count at the last step."""
+def _slab_forces(nslab, slab, x, v, w, f, t, r, m, inv_i, off, sa, nbr, hist, wtype, wpt,
+                 wnrm, wrad, wbody, whist, boff, bvel, P, dt, last, fout, bsum, bwf, bpair):
+    """Sweep 1 of a parallel step, in parallel over slabs: each block's own forces
+    (`_own_forces`, ``bsum``/``bwf`` reset first), then the pairs within the slab
+    (`_pair_rows`, slots off[i] … sa[i] − 1); ``bpair[k]`` slab k's Hertz sum and count."""
     n = x.shape[0]
-    for b in prange(nblk):
-        fsum, ncont = _pair_rows(b * BLOCK, min(n, (b + 1) * BLOCK), x, v, w, r, m, off, nbr,
-                                 hist, P, dt, last, False, f, t, fout, sf, act)
-        bpair[b, 0] = fsum
-        bpair[b, 1] = ncont
+    for k in prange(nslab):
+        lo = k * slab
+        hi = min(n, lo + slab)
+        for b in range(lo // BLOCK, (hi + BLOCK - 1) // BLOCK):
+            bsum[b, :] = 0.0
+            bwf[b, :, :] = 0.0
+            _own_forces(b * BLOCK, min(n, (b + 1) * BLOCK), b, f, t, x, v, w, r, m, inv_i,
+                        wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, last, fout,
+                        bsum, bwf)
+        fsum, ncont = _pair_rows(lo, hi, off, sa, x, v, w, r, m, nbr, hist, P, dt, last, f, t,
+                                 fout)
+        bpair[k, 0] = fsum
+        bpair[k, 1] = ncont
 
 
 @njit(parallel=True, **_JIT)
-def _grain_step(nblk, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
-                wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
-                fon, local_damp, last, fout, bsum, bwf):
-    """Phase 2 of a two-phase step, in parallel over blocks of ``BLOCK`` grains: the block's
-    own forces (`_own_forces`), each grain's pair forces gathered from its own row and its
-    reverse list (`reverse_list`) in slot order, then the kick and drift (`_kick_drift`).
-    Per block: ``bsum[b]`` the sums FIRE and the diagnostics need (``_S_*``), ``bwf[b]`` the
-    force on each wall."""
+def _slab_links(parity, nslab, slab, x, v, w, f, t, r, m, sa, sc, nbr, hist, P, dt, last,
+                fout, bpair):
+    """Sweep 2 (`parity` 0) or 3 (1) of a parallel step: the pairs between slab k and k + 1
+    (slots sa[i] … sc[i] − 1 of slab k's rows) for k ≡ parity (mod 2), in parallel: each
+    touches two slabs, no two of them the same; ``bpair[nslab + k]`` their sums."""
+    n = x.shape[0]
+    npairs = (nslab - parity) // 2
+    for q in prange(npairs):
+        k = parity + 2 * q
+        lo = k * slab
+        hi = min(n, lo + slab)
+        fsum, ncont = _pair_rows(lo, hi, sa, sc, x, v, w, r, m, nbr, hist, P, dt, last, f, t,
+                                 fout)
+        bpair[nslab + k, 0] = fsum
+        bpair[nslab + k, 1] = ncont
+
+
+@njit(parallel=True, **_JIT)
+def _kick_blocks(nblk, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw, fon,
+                 local_damp, last, fout, bsum):
+    """The last sweep of a parallel step: `_kick_drift` in parallel over blocks."""
     n = x.shape[0]
     for b in prange(nblk):
-        lo = b * BLOCK
-        hi = min(n, lo + BLOCK)
-        bsum[b, :] = 0.0
-        bwf[b, :, :] = 0.0
-        _own_forces(lo, hi, b, f, t, x, v, w, r, m, inv_i, wtype, wpt, wnrm, wrad, wbody,
-                    whist, boff, bvel, P, dt, last, fout, bsum, bwf)
-        for i in range(lo, hi):
-            fx = f[i, 0]
-            fy = f[i, 1]
-            fz = f[i, 2]
-            tx = t[i, 0]
-            ty = t[i, 1]
-            tz = t[i, 2]
-            nc = 0.0
-            # pairs: i's own row (i → j), then the rows k < i that hold i
-            for s in range(off[i], off[i + 1]):
-                if act[s]:
-                    fx -= sf[s, 0]
-                    fy -= sf[s, 1]
-                    fz -= sf[s, 2]
-                    tx += sf[s, 3]
-                    ty += sf[s, 4]
-                    tz += sf[s, 5]
-                    nc += 1.0
-            for k in range(roff[i], roff[i + 1]):
-                s = rslot[k]
-                if act[s]:
-                    fx += sf[s, 0]
-                    fy += sf[s, 1]
-                    fz += sf[s, 2]
-                    tx += sf[s, 6]
-                    ty += sf[s, 7]
-                    tz += sf[s, 8]
-                    nc += 1.0
-            f[i, 0] = fx
-            f[i, 1] = fy
-            f[i, 2] = fz
-            t[i, 0] = tx
-            t[i, 1] = ty
-            t[i, 2] = tz
-            if last:
-                fout[i, 0] += nc
-        _kick_drift(lo, hi, b, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw,
-                    fon, local_damp, last, fout, bsum)
+        _kick_drift(b * BLOCK, min(n, (b + 1) * BLOCK), b, f, t, x, v, w, m, inv_m, inv_i, x0,
+                    dt, kick, alpha, cv, cw, fon, local_damp, last, fout, bsum)
 
 
 @njit(**_JIT)
 def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, two_phase):
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, parallel):
     """Advance `nsteps` velocity-Verlet steps.
 
-    With ``two_phase`` False, each step computes every pair once in a single pass over the
-    half list, adding it to both grains (`_single_pass`: the fastest on one core); with True,
-    two numba-parallel phases, the pair forces per slot
-    (`_pair_forces`), then per grain its walls, the gathering and the integration
-    (`_grain_step`), with a result that does not depend on the number of threads, bit for
-    bit: every grain sums its forces in the same order (its walls, its own row's slots, its
-    reverse list's slots), and the global sums (FIRE's power and norms, the diagnostics, the
-    wall forces) are summed per block of ``BLOCK`` grains, then over the blocks in order. The
-    two loops share the contact laws (`_pair_contact`, `_own_forces`) and the integration
-    (`_kick_drift`) and differ only by round-off (the order of the sums). ``f`` and ``t``
-    receive each step's forces and torques.
+    With ``parallel`` False, each step computes every pair once in a single pass over the half
+    list, adding it to both grains (`_single_pass`: one thread); with True, the same pass cut
+    into slabs of ``SLAB_BLOCKS`` × ``BLOCK`` grains (consecutive in the engine's z-major cell
+    order), in numba-parallel sweeps: each slab's own forces and inner pairs
+    (`_slab_forces`), the pairs between even slabs and the next, then between odd ones and the
+    next (`_slab_links`: no two slab pairs of a sweep share a grain), any pair reaching
+    further in one serial sweep (none while the order is fresh), then the integration
+    (`_kick_blocks`). Every grain sums its forces in the same order whatever the number of
+    threads, and the global sums (FIRE's power and norms, the diagnostics, the wall forces)
+    are summed per block of ``BLOCK`` grains, then over the blocks in order: the result does
+    not depend on the number of threads, bit for bit. Both loops share the contact laws
+    (`_pair_contact`, `_own_forces`) and the integration (`_kick_drift`) and differ only by
+    round-off (the order of the sums). ``f`` and ``t`` receive each step's forces and torques.
 
     Returns (off, nbr, hist, n_rebuilds), n_rebuilds = −1 if a grain moved 1 000 skins since
     the last build (blown up: the steps stop there). ``diag`` (len ≥ 8) receives at the last step:
@@ -840,28 +813,34 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     alpha = fire[1]
     cv = fire[5]
     cw = fire[6]
-    nblk = (n + BLOCK - 1) // BLOCK if two_phase else 1
+    nblk = (n + BLOCK - 1) // BLOCK if parallel else 1
+    slab = SLAB_BLOCKS * BLOCK
+    nslab = (n + slab - 1) // slab if parallel else 0
     bsum = np.zeros((nblk, _S_LEN))
     bwf = np.zeros((nblk, nw, 3))
-    bpair = np.zeros((nblk, 2))
-    cap = nbr.shape[0] if two_phase else 0
-    sf = np.empty((cap, 9))
-    act = np.zeros(cap, np.uint8)
-    if two_phase:
-        roff, rslot = reverse_list(off, nbr)
+    bpair = np.zeros((2 * nslab + 1, 2))
+    if parallel:
+        sa, sc = slab_splits(off, nbr, slab)
     else:
-        roff = np.zeros(1, np.int64)
-        rslot = np.zeros(0, np.int64)
+        sa = np.zeros(0, np.int64)
+        sc = np.zeros(0, np.int64)
     for step in range(nsteps):
         last = step == nsteps - 1
-        if two_phase:
-            _pair_forces(nblk, x, v, w, f, t, r, m, off, nbr, hist, sf, act, bpair, P, dt, last,
-                         fout)
-            _grain_step(nblk, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, roff, rslot, sf, act,
-                        wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha,
-                        cv, cw, fon, local_damp, last, fout, bsum, bwf)
+        if parallel:
+            _slab_forces(nslab, slab, x, v, w, f, t, r, m, inv_i, off, sa, nbr, hist, wtype,
+                         wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, last, fout, bsum,
+                         bwf, bpair)
+            for parity in range(2):
+                _slab_links(parity, nslab, slab, x, v, w, f, t, r, m, sa, sc, nbr, hist, P,
+                            dt, last, fout, bpair)
+            fsum, ncont = _pair_rows(0, n, sc, off[1:], x, v, w, r, m, nbr, hist, P, dt,
+                                     last, f, t, fout)
+            bpair[2 * nslab, 0] = fsum
+            bpair[2 * nslab, 1] = ncont
+            _kick_blocks(nblk, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, cw,
+                         fon, local_damp, last, fout, bsum)
         else:
-            _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, sf, act, wtype,
+            _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype,
                          wpt, wnrm, wrad, wbody, whist, boff, bvel, P, dt, kick, alpha, cv, cw,
                          fon, local_damp, last, fout, bsum, bwf)
         # ---------------- the global sums, block by block in order (deterministic)
@@ -936,9 +915,9 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
         if last:
             fsum = bsum[0, _S_FSUM]
             ncont = bsum[0, _S_NCONT]
-            for b in range(nblk):
-                fsum += bpair[b, 0]
-                ncont += bpair[b, 1]
+            for k in range(bpair.shape[0]):
+                fsum += bpair[k, 0]
+                ncont += bpair[k, 1]
             diag[0] = bsum[0, _S_KE]
             diag[1] = math.sqrt(bsum[0, _S_FMAX])
             diag[2] = fsum
@@ -955,11 +934,8 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
             hist = remap_history(off, nbr, hist, off2, nbr2)
             off = off2
             nbr = nbr2
-            if two_phase:
-                roff, rslot = reverse_list(off, nbr)
-                if nbr.shape[0] > sf.shape[0]:
-                    sf = np.empty((nbr.shape[0] + nbr.shape[0] // 4, 9))
-                    act = np.zeros(sf.shape[0], np.uint8)
+            if parallel:
+                sa, sc = slab_splits(off, nbr, slab)
             for i in range(n):
                 x0[i, 0] = x[i, 0]
                 x0[i, 1] = x[i, 1]

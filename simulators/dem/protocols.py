@@ -49,9 +49,10 @@ ENGINE_VERSION = "numba-6"  # 2: taken to the static criterion; 3: quasi-static 
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
 # stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
 # stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
-# order); on ≥ 2 threads (`config.THREADS`) the two-phase loop, whose packings differ by
+# order); on ≥ 2 threads (`config.THREADS`) the parallel loop, whose packings differ by
 # round-off, cached under their own key (`_key`); 6: `settle_static` balances the last few
-# grains alone (`static.balance_grains`), Newton only when a round stalls
+# grains alone (`static.balance_grains`), Newton only when a round stalls; the parallel loop
+# cut into slabs of grains (its key "-slabs"; one thread's packings unchanged bit for bit)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -767,7 +768,7 @@ ENGINES = {"numba": NumbaEngine}
 
 
 def _key(scene, protocol, schedule, engine):
-    version = ENGINE_VERSION if C.THREADS == 1 else f"{ENGINE_VERSION}-two-phase"
+    version = ENGINE_VERSION if C.THREADS == 1 else f"{ENGINE_VERSION}-slabs"
     blob = json.dumps({"scene": scene.params(), "protocol": list(protocol), "schedule": schedule,
                        "engine": engine.name, "version": version},
                       sort_keys=True, default=str).encode()

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from simulators.dem import config as C
+from simulators.dem import kernels
 from simulators.dem import contact_law as law
 from simulators.dem import cup_scene
 from simulators.dem.detect import plane
@@ -135,11 +136,12 @@ def test_a_blown_up_run_raises():
 
 
 def _run_on(threads, mode, nsteps=300):
-    """A 200-grain cup (4 blocks of `kernels.BLOCK`, rolling friction) poured 3 000 steps on one
-    thread (the same start for every count), then `nsteps` steps of `mode` on `threads`:
-    the state (positions, velocities, springs, forces, diagnostics, wall forces) and the
-    number of rebuilds."""
-    sim = _scene_sim(cup_scene(200, seed=4, rolling_friction=0.02), 1e-3, 0.3, 0.0)
+    """A 1 300-grain cup (3 slabs of the parallel loop, `kernels.SLAB_BLOCKS`, so that pairs
+    cross slabs; rolling friction) poured 3 000 steps on one thread (the same start for every
+    count), then `nsteps` steps of `mode` on `threads`: the state (positions, velocities,
+    springs, forces, diagnostics, wall forces) and the number of rebuilds."""
+    sim = _scene_sim(cup_scene(1300, seed=4, rolling_friction=0.02), 1e-3, 0.3, 0.0)
+    assert 2 * kernels.SLAB_BLOCKS * kernels.BLOCK < 1300 < 3 * kernels.SLAB_BLOCKS * kernels.BLOCK
     sim.run(3000)                        # falling and landing: collisions, walls
     if mode == "fire":
         sim.start_fire()
@@ -153,10 +155,10 @@ def _run_on(threads, mode, nsteps=300):
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 3,
                     reason="numba's pool has fewer than 3 threads (tests/conftest.py sets 3)")
 @pytest.mark.parametrize("mode", ["dynamics", "fire"])
-def test_two_phase_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
-    """The two-phase loop on two threads and on three: the same state bit for bit (every grain
-    sums its forces in slot order, global sums go block by block: `kernels.run_steps`),
-    through collisions, rebuilds, walls, rolling friction and FIRE."""
+def test_parallel_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
+    """The parallel (slab) loop on two threads and on three: the same state bit for bit
+    (every grain sums its forces in the same order, global sums go block by block:
+    `kernels.run_steps`), through collisions, rebuilds, walls, rolling friction and FIRE."""
     (a, na), (b, nb) = _run_on(2, mode), _run_on(3, mode)
     assert na == nb > 0
     for p, q in zip(a, b, strict=True):
@@ -170,8 +172,8 @@ ROUNDOFF = {"dynamics": 4e-14, "fire": 1e-11}
 
 
 @pytest.mark.parametrize("mode", ["dynamics", "fire"])
-def test_single_pass_and_two_phase_agree_to_roundoff(mode):
-    """One thread (the single-pass loop) and two (the two-phase loop) from a common start:
+def test_single_pass_and_parallel_loop_agree_to_roundoff(mode):
+    """One thread (the single-pass loop) and two (the slab loop) from a common start:
     the same contact laws and integration, forces summed in another order, so the states
     agree to round-off (`ROUNDOFF`) and are not the same bit for bit (two loops ran)."""
     (a, na), (b, nb) = _run_on(1, mode), _run_on(2, mode)
