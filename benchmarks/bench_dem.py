@@ -18,7 +18,8 @@ step rate of another version in the same run.
 With ``--prep``, the time (wall and CPU) to prepare the default cup scene from scratch by
 ``pour`` with this tree, and with ``--prep-old COMMIT`` beside it the same call of the tree at
 that commit (a ``git worktree`` in a temporary directory, run in a subprocess, then removed),
-with the static numbers of each packing (`simulators.dem.static.static_report`).
+with the static numbers of each packing (`simulators.dem.static.static_report`); with
+``--prep-threads 2`` this tree's engine on two threads (the trees then one after the other).
 
 Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
 ``../shared/bench/lammps`` beside the project root; the engine comparison is skipped with the
@@ -158,28 +159,41 @@ print(json.dumps(out, default=float))
 """
 
 
-def prep_cups(n, sources, save=None):
+def prep_cups(n, sources, save=None, threads=1):
     """Prepare the default cup of `n` grains by pour with each tree of `sources`, side by side
     (concurrent subprocesses, so both see the same machine; each compiles its numba kernels
     first on an 80-grain cup, not timed); returns per tree the wall and CPU times, steps,
-    diagnostics and the static report of its packing. `save` keeps the first tree's packing."""
+    diagnostics and the static report of its packing. `save` keeps the first tree's packing.
+    With `threads` > 1 the first tree (this one) runs its engine on that many threads
+    (``SHAKER_DAQ_DEM_THREADS``), and the trees run one after the other, each with the
+    machine to itself."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
 
     with tempfile.TemporaryDirectory(prefix="dem-prep-") as tmp:
-        procs = []
+        def env(k, src):
+            e = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
+            if k == 0 and threads > 1:
+                e["SHAKER_DAQ_DEM_THREADS"] = str(threads)
+            return e
+
         for k, src in enumerate(sources):
-            env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
             warm = [sys.executable, "-c", PREP_SCRIPT, "80", str(Path(tmp) / f"warm{k}.h5")]
-            subprocess.run(warm, cwd=src, env=env, check=True, capture_output=True)  # compile
-        for k, src in enumerate(sources):
-            env = dict(os.environ, PYTHONPATH=str(src), SHAKER_DAQ_CACHE=str(Path(tmp) / f"c{k}"))
-            procs.append(subprocess.Popen(
+            subprocess.run(warm, cwd=src, env=env(k, src), check=True, capture_output=True)
+
+        def start(k, src):
+            return subprocess.Popen(
                 [sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / f"pk{k}.h5")],
-                cwd=src, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True))
+                cwd=src, env=env(k, src), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                text=True)
+
+        if threads > 1:      # one after the other
+            done = [(p, p.communicate()) for p in (start(k, src) for k, src in enumerate(sources))]
+        else:                # side by side
+            procs = [start(k, src) for k, src in enumerate(sources)]
+            done = [(p, p.communicate()) for p in procs]
         out = []
-        for k, proc in enumerate(procs):
-            stdout, stderr = proc.communicate()
+        for k, (proc, (stdout, stderr)) in enumerate(done):
             if proc.returncode:
                 raise RuntimeError(f"preparation with {sources[k]} failed:\n{stderr[-2000:]}")
             res = json.loads(stdout.strip().splitlines()[-1])
@@ -275,6 +289,9 @@ def main(argv=None):
     ap.add_argument("--prep-n", type=int, default=5000)
     ap.add_argument("--prep-old", default=None, metavar="COMMIT",
                     help="time the same preparation with the tree at COMMIT beside it")
+    ap.add_argument("--prep-threads", type=int, default=1,
+                    help="this tree's engine threads for --prep (> 1: the trees one after the "
+                         "other, each with the machine to itself)")
     ap.add_argument("--prep-save", default=None, metavar="PATH",
                     help="keep this tree's prepared cup as an HDF5 packing")
     ap.add_argument("--old", default=None, metavar="COMMIT",
@@ -304,9 +321,10 @@ def main(argv=None):
         print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
               f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
         with old_tree(args.prep_old) as src:
-            res = prep_cups(args.prep_n, [ROOT] + ([src] if src else []), save=args.prep_save)
+            res = prep_cups(args.prep_n, [ROOT] + ([src] if src else []), save=args.prep_save,
+                            threads=args.prep_threads)
         new = res[0]
-        print_prep("this", new)
+        print_prep("this" if args.prep_threads == 1 else f"this x{args.prep_threads}", new)
         if args.prep_old:
             old = res[1]
             print_prep(args.prep_old[:10], old)

@@ -392,7 +392,71 @@ def _stiff_newton(sim, g, F, T, overlap, iterations=4):
     return F, T
 
 
-def balance_grains(sim, tol, max_grains=None):
+def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
+    """Grain g settled alone, its neighbours held: a grain leaving an unstable perch (its
+    residual growing chunk after chunk, restored by nothing) falls under gravity's lever alone,
+    ≈ √(r/g) — thousands of the packing's steps, which its stiffest contacts keep short. Here a
+    simulation of g and the grains within `reach` diameters of it (held: inverse masses zero;
+    only g's springs carried over) steps at g's own contact rate, with local damping, until g
+    is below `tol` × its weight at rest; then g is put there in `sim` with the springs it ended
+    with (the neighbour list rebuilt). Returns True if g moved."""
+    x, r = sim.x, sim.r
+    d = np.linalg.norm(x - x[g], axis=1)
+    near = np.flatnonzero(d < r + r[g] + reach * 2 * r[g])
+    near = np.concatenate([[g], near[near != g]])
+    sub = Simulation(x[near], r[near], sim.material, sim.wall_material, sim.current_walls(),
+                     gravity=sim.gravity, skin=sim.skin, stiffness_scale=sim.stiffness_scale,
+                     dt=sim.dt, sort=False, threads=1)
+    sub.beta, sub.beta_w = sim.beta, sim.beta_w
+    ii, jj, hh = sim._kernels().list_to_pairs(sim.off, sim.nbr, sim.hist)
+    where = np.full(len(r), -1)
+    where[near] = np.arange(len(near))
+    mine = ((ii == g) | (jj == g)) & (where[ii] >= 0) & (where[jj] >= 0)
+    sub._build(pairs=(where[ii[mine]], where[jj[mine]], np.ascontiguousarray(hh[mine])))
+    sub.whist[0] = sim.whist[g]
+    sub.inv_m[1:] = 0.0
+    sub.inv_i[1:] = 0.0
+    weight = _weights(sim)[g]
+    sub.start_local_damping()
+    dt = sim.dt
+    done = 0
+    try:
+        while done < max_steps:
+            rate = sub.contact_rates()[0]
+            sub.dt = max(sim.dt, min(1 / math.sqrt(rate), 200 * sim.dt)) if rate > 0 else dt
+            dt = sub.dt
+            done += sub.run(chunk)
+            F = sub.fout[0]
+            if (max(np.linalg.norm(F[:3]), np.linalg.norm(F[3:]) / r[g]) < tol * weight
+                    and sub.diag[7] == 0):
+                break
+    except FloatingPointError:
+        return False
+    # beyond `reach` diameters it could touch a grain left out
+    if not np.all(np.isfinite(sub.x[0])) or np.linalg.norm(sub.x[0] - x[g]) > reach * 2 * r[g]:
+        return False
+    # back into the packing: g where it came to rest, its springs as they ended
+    si, sj, sh = sub._kernels().list_to_pairs(sub.off, sub.nbr, sub.hist)
+    sim.x[g] = sub.x[0]
+    sim.v[g] = sim.w[g] = 0.0
+    sim._build()
+    for s in range(sim.off[g], sim.off[g + 1]):
+        sim.hist[s] = 0.0
+    sim.hist[np.flatnonzero(sim.nbr == g)] = 0.0
+    for a, b, h in zip(si, sj, sh, strict=True):
+        if a != 0 and b != 0:
+            continue
+        A, B, h = near[a], near[b], h
+        if A > B:
+            A, B, h = B, A, -h       # ξ belongs to the force on the second grain
+        row = slice(sim.off[A], sim.off[A + 1])
+        slot = sim.off[A] + np.flatnonzero(sim.nbr[row] == B)
+        sim.hist[slot] = h
+    sim.whist[g] = sub.whist[0]
+    return True
+
+
+def balance_grains(sim, tol, max_grains=None, fall=True):
     """The few grains a minimiser leaves above `tol` × their weight, each balanced alone, its
     neighbours held (module docstring, step 2). A grain on two contacts has a mode the contacts
     hardly resist — rolling about the line through its contact points, restored only by
@@ -419,6 +483,9 @@ def balance_grains(sim, tol, max_grains=None):
         F2, T2 = (_roll(sim, g, arms, F, T) if len(arms) == 2 else (F, T))
         F2, T2 = _stiff_newton(sim, g, F2, T2, overlap)
         after = _grain_residuals(sim, F2, T2)[g]
+        if after > tol and fall and _fall_alone(sim, g, tol):
+            F2, T2 = sim.static_forces()
+            after = _grain_residuals(sim, F2, T2)[g]
         if np.isfinite(after) and after < res[g]:
             F, T = F2, T2
             moved += 1
@@ -520,9 +587,10 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
             log.append((sim.steps, res, sim.grains_without_contact))
         if res < tol and sim.grains_without_contact == 0:
             break
-        if (stall and len(history) > stall
-                and 0.9 * history[-1 - stall] < res <= history[-1 - stall]
-                and _few_above(sim, tol)):
+        if (stall and len(history) > stall and _few_above(sim, tol)
+                and (0.9 * history[-1 - stall] < res <= history[-1 - stall]
+                     or all(b > a for a, b in zip(history[-1 - stall:-1], history[-stall:],
+                                                  strict=True)))):
             break
     stops = int(sim.fire[7])
     sim.scale_masses(None)

@@ -7,9 +7,8 @@ import numpy as np
 import pytest
 
 from simulators.dem import config as C
-from simulators.dem import kernels
 from simulators.dem import contact_law as law
-from simulators.dem import cup_scene
+from simulators.dem import cup_scene, kernels
 from simulators.dem.detect import plane
 from simulators.dem.engine import Simulation
 from simulators.dem.protocols import _scene_sim

@@ -19,6 +19,7 @@ from simulators.dem.protocols import _scale_load, stiffen_exact
 from simulators.dem.response import linear_response
 from simulators.dem.static import (
     NotStaticError,
+    _fall_alone,
     _lever_arms,
     _load_coupling,
     _move_grain,
@@ -325,3 +326,28 @@ def test_balance_grains_moves_only_the_grains_off_balance():
     assert after.max() < 0.7 * off.max()
     still = np.setdiff1d(np.arange(len(sim.r)), bad)
     np.testing.assert_array_equal(sim.x[still], x0[still])
+
+
+def test_a_grain_off_its_perch_falls_alone_to_the_floor():
+    """A grain on top of another (which rests on the floor), 0.1 r off the vertical: an
+    unstable perch, left only by gravity's lever. `_fall_alone` lets it fall with the lower
+    grain held: it comes to rest on the floor at the Hertz overlap of its weight, δ (module
+    docstring), and the packing it is put back into sees it balanced (its springs carried
+    over), the held grain not moved."""
+    tilt = 0.05                                    # rad from the vertical
+    e_gg = E / (2 * (1 - NU**2))
+    d_gg = (3 * M * 9.81 * math.cos(tilt) / (4 * e_gg * math.sqrt(R / 2))) ** (2 / 3)
+    up = (2 * R - d_gg) * np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    x = np.array([[5e-3, 1.5e-3, R - DELTA], [5e-3, 1.5e-3, R - DELTA] + up])
+    sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False,
+                     damping={"restitution": 0.5})
+    w = M * 9.81
+    F, _ = sim.static_forces()
+    assert np.linalg.norm(F[1]) < 0.1 * w          # perched: nearly balanced, not stable
+    assert _fall_alone(sim, 1, 1e-5)
+    np.testing.assert_array_equal(sim.x[0], x[0])
+    # at rest below 1e-5 of its weight: its overlap within (2/3) × 1e-5 of δ (Hertz, F ∝ δ^1.5)
+    assert sim.x[1, 2] == pytest.approx(R - DELTA, abs=1e-5 * DELTA)
+    assert abs(sim.x[1, 0] - x[0, 0]) > 1.9 * R     # beside the lower grain, not on it
+    F, T = sim.static_forces()
+    assert np.linalg.norm(F[1]) < 1e-5 * w and np.linalg.norm(T[1]) < 1e-5 * w * R
