@@ -322,6 +322,7 @@ class Simulation:
             hist = np.zeros((len(nbr), 3))
         self.off, self.nbr, self.hist = off, nbr, hist
         self.x0 = self.x.copy()
+        self.slab = k.slab_size(self.x, self.r, self.skin)   # the parallel loop's slabs
 
     # ------------------------------------------------------------------ running
     def _step_kernel(self, *args):
@@ -331,7 +332,7 @@ class Simulation:
         before = numba.get_num_threads()
         numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
         try:
-            return k.run_steps(*args, self.threads > 1)
+            return k.run_steps(*args, self.threads > 1, self.slab)
         finally:
             numba.set_num_threads(before)
 

@@ -40,10 +40,12 @@ FIRE_LEN = 8
 # grains per block of the parallel sweeps (`run_steps`): the unit of the partial sums, so
 # that the result does not depend on the number of threads
 BLOCK = 64
-# blocks per slab of the parallel loop: a slab (a range of grains in the engine's z-major cell
-# order, ≈ 4 layers of the default cup) is the unit of work of a thread; its pairs with the
-# next slab are summed in a second sweep, even slabs, then odd ones
+# the parallel loop's slabs (ranges of grains in the engine's z-major cell order, the unit of
+# work of a thread): at least this many blocks and this many cell layers (`slab_size`), so
+# that a pair reaches at most the next slab (its pairs with the next slab are summed in a
+# second sweep, even slabs, then odd ones)
 SLAB_BLOCKS = 8
+SLAB_LAYERS = 2.5
 # per-block sums of `_own_forces` and `_kick_drift`: FIRE's power and norms, the diagnostics
 _S_PW, _S_SV, _S_SF, _S_SW, _S_ST, _S_KE, _S_KER = 0, 1, 2, 3, 4, 5, 6
 _S_FMAX, _S_VMAX, _S_DMAX, _S_LONELY, _S_FSUM, _S_NCONT = 7, 8, 9, 10, 11, 12
@@ -614,6 +616,17 @@ def _single_pass(x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist, wtype, w
                 local_damp, last, fout, bsum)
 
 
+def slab_size(x, r, skin):
+    """Grains per slab of the parallel loop: ``SLAB_LAYERS`` layers of neighbour cells (the
+    grains' z extent, 1st to 99th percentile, over the cell size 2 r_max + skin), in whole
+    blocks, at least ``SLAB_BLOCKS`` of them."""
+    n = x.shape[0]
+    lo, hi = np.percentile(x[:, 2], [1.0, 99.0])
+    layers = max(1.0, (hi - lo) / (2 * float(np.max(r)) + skin) + 1.0)
+    want = SLAB_LAYERS * n / layers
+    return BLOCK * max(SLAB_BLOCKS, int(math.ceil(want / BLOCK)))
+
+
 @njit(**_JIT)
 def slab_splits(off, nbr, slab):
     """Where each row of the half list leaves its slab (grains k·slab … (k + 1)·slab − 1):
@@ -762,13 +775,13 @@ def _kick_blocks(nblk, f, t, x, v, w, m, inv_m, inv_i, x0, dt, kick, alpha, cv, 
 @njit(**_JIT)
 def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
               wtype, wpt, wnrm, wrad, wbody, whist, boff, bvel, bkind, bmass, bfext, bdamp,
-              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, parallel):
+              series, P, first_kick, wf_now, wf_sum, diag, step0, fout, fire, parallel, slab):
     """Advance `nsteps` velocity-Verlet steps.
 
     With ``parallel`` False, each step computes every pair once in a single pass over the half
     list, adding it to both grains (`_single_pass`: one thread); with True, the same pass cut
-    into slabs of ``SLAB_BLOCKS`` × ``BLOCK`` grains (consecutive in the engine's z-major cell
-    order), in numba-parallel sweeps: each slab's own forces and inner pairs
+    into slabs of `slab` grains (consecutive in the engine's z-major cell order, a multiple of
+    ``BLOCK``: `slab_size`), in numba-parallel sweeps: each slab's own forces and inner pairs
     (`_slab_forces`), the pairs between even slabs and the next, then between odd ones and the
     next (`_slab_links`: no two slab pairs of a sweep share a grain), any pair reaching
     further in one serial sweep (none while the order is fresh), then the integration
@@ -814,7 +827,6 @@ def run_steps(nsteps, x, v, w, f, t, r, m, inv_m, inv_i, x0, off, nbr, hist,
     cv = fire[5]
     cw = fire[6]
     nblk = (n + BLOCK - 1) // BLOCK if parallel else 1
-    slab = SLAB_BLOCKS * BLOCK
     nslab = (n + slab - 1) // slab if parallel else 0
     bsum = np.zeros((nblk, _S_LEN))
     bwf = np.zeros((nblk, nw, 3))

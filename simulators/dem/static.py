@@ -41,7 +41,9 @@ network couple to the vertical drive; at a static state Σ m g·φ = 0 for every
    numba-6 (``balance=True``) it runs only when a whole round of 1 gained less than 2×, and
    the few grains a round leaves above the aim are balanced one at a time, their neighbours
    held (`balance_grains`: a grain on two contacts rolled about its contact line, then
-   Newton on each grain's own 6 × 6 Jacobian);
+   Newton on each grain's own 6 × 6 Jacobian, and since numba-7 a grain still off balance
+   let fall alone, `_fall_alone`: a grain leaving an unstable perch, its residual growing
+   chunk after chunk, is not held by any nearby balance);
 3. back to 1 aiming 10 × lower (at most ``rounds`` rounds).
 
 It raises `NotStaticError` naming the number that missed.
@@ -524,8 +526,9 @@ def fire_relax(sim, *, tol, max_steps, max_step=None, chunk=500, progress=None, 
     contact dampers are off (sized for the true masses, they would be unstable at f m). With
     `stall` (chunks) it also stops when the residual fell, but by less than 10 %, over the last
     `stall` chunks with only a few grains (`_few_grains`) above `tol`: a minimiser crawling
-    along the soft modes of those grains (`balance_grains`); a residual that grows (grains
-    rolling elsewhere) is left to run.
+    along the soft modes of those grains (`balance_grains`), or when it grew in each of the
+    last `stall` chunks with as few above `tol` (a grain leaving an unstable perch: the
+    default 5 000-grain cup's soft stage spent 20 k steps so, `_fall_alone`).
     Measured (one filling each): `relax` on a poured 500-grain cup stiffened by 10 + 5 dynamic
     steps, final minimisation 151 k → 61 k steps; the default `relax` on the poured 1 500-grain
     cup (μ = 0.5, seed 3) 111 k → 89 k steps, 35 → 31 s CPU. Returns (steps, residual, FIRE

@@ -8,7 +8,7 @@ import pytest
 
 from simulators.dem import config as C
 from simulators.dem import contact_law as law
-from simulators.dem import cup_scene, kernels
+from simulators.dem import cup_scene
 from simulators.dem.detect import plane
 from simulators.dem.engine import Simulation
 from simulators.dem.protocols import _scene_sim
@@ -135,13 +135,13 @@ def test_a_blown_up_run_raises():
 
 
 def _run_on(threads, mode, nsteps=300):
-    """A 1 300-grain cup (3 slabs of the parallel loop, `kernels.SLAB_BLOCKS`, so that pairs
+    """A 1 300-grain cup (3 slabs of the parallel loop, `kernels.slab_size`, so that pairs
     cross slabs; rolling friction) poured 3 000 steps on one thread (the same start for every
     count), then `nsteps` steps of `mode` on `threads`: the state (positions, velocities,
     springs, forces, diagnostics, wall forces) and the number of rebuilds."""
     sim = _scene_sim(cup_scene(1300, seed=4, rolling_friction=0.02), 1e-3, 0.3, 0.0)
-    assert 2 * kernels.SLAB_BLOCKS * kernels.BLOCK < 1300 < 3 * kernels.SLAB_BLOCKS * kernels.BLOCK
     sim.run(3000)                        # falling and landing: collisions, walls
+    assert 2 < 1300 / sim.slab <= 3
     if mode == "fire":
         sim.start_fire()
     sim.threads = threads
