@@ -211,7 +211,7 @@ def default_packing(seed=0, n_particles=5000):
     except (ImportError, AttributeError) as exc:  # pragma: no cover - depends on the engine
         raise RuntimeError("the DEM engine's cup_scene/prepare are not available") from exc
     logging.getLogger(__name__).info(
-        "default cup: %d grains, seed %d (prepared once by pouring, ~2 min for 5 000 grains, "
+        "default cup: %d grains, seed %d (prepared once by pouring, ~1.5 min for 5 000 grains, "
         "then read from the cache)", n_particles, seed)
     return prepare(cup_scene(n_particles, seed=seed), progress=sys.stderr.isatty() or None)
 
