@@ -622,17 +622,23 @@ class LammpsEngine(P.Engine):
             raise ValueError(f"unknown schedule parameters for the LAMMPS engine {sorted(unknown)}")
         lammps_input(scene, protocol, **run_kw)  # bad input fails before anything runs
         t0 = time.perf_counter()
-        if self.workdir is not None:
-            info = self.run(scene, self.workdir, progress=progress, **run_kw)
-            pk = read_lammps_dump(self.workdir / "atoms.dump", self.workdir / "contacts.dump", scene)
-        else:
-            with tempfile.TemporaryDirectory(prefix="lammps-") as tmp:
-                info = self.run(scene, tmp, progress=progress, **run_kw)
-                pk = read_lammps_dump(Path(tmp) / "atoms.dump", Path(tmp) / "contacts.dump", scene)
-        pk.provenance.update({"engine_version": info.get("version", "?"), "protocol": ["pour"],
-                              "parameters": {"scene": scene.params(), "schedule": schedule},
-                              "log": {"lammps": info, "read_back": contact_summary(pk)}})
-        pk = make_static(pk, **static_kw)
+        # without a `workdir`, the run's directory is removed once the packing is static; when
+        # LAMMPS or the static step fails it is kept (a long run is not lost) and named
+        d = self.workdir if self.workdir is not None else Path(tempfile.mkdtemp(prefix="lammps-"))
+        try:
+            info = self.run(scene, d, progress=progress, **run_kw)
+            pk = read_lammps_dump(d / "atoms.dump", d / "contacts.dump", scene)
+            pk.provenance.update({"engine_version": info.get("version", "?"),
+                                  "protocol": ["pour"],
+                                  "parameters": {"scene": scene.params(), "schedule": schedule},
+                                  "log": {"lammps": info, "read_back": contact_summary(pk)}})
+            pk = make_static(pk, **static_kw)
+        except BaseException as exc:
+            exc.add_note(f"LAMMPS' run directory is kept: {d} (atoms.dump and contacts.dump "
+                         "read back by simulators.dem.lammps.read_lammps_dump)")
+            raise
+        if self.workdir is None:
+            shutil.rmtree(d, ignore_errors=True)
         pk.provenance["elapsed_s"] = time.perf_counter() - t0
         return pk
 

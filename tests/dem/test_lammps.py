@@ -457,3 +457,31 @@ def test_read_back_run_made_static_has_the_grain_mass(run300):
     assert st["static"] and st["force"] <= st["thresholds"]["force"]
     m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
     assert abs(m1 / rest.total_mass - 1) < 3.5e-6
+
+
+@needs_lmp
+def test_a_failed_static_step_keeps_the_lammps_run(tmp_path, monkeypatch):
+    """When the static step after a LAMMPS run fails, the run's directory is kept and the
+    error names it (a 20 000-grain run takes an hour); on success it is removed."""
+    import tempfile
+
+    import simulators.dem.static as static
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    sched = dict(soft=1e-3, land=4, stiffen=(1e-2, 0.1, 1.0), settle_crossings=20,
+                 stage_crossings=5, ramp_crossings=5, final_crossings=20)
+
+    def fail(pk, **kw):
+        raise static.NotStaticError("force = 1 (limit 0.0001)")
+
+    monkeypatch.setattr(static, "make_static", fail)
+    with pytest.raises(static.NotStaticError) as err:
+        LammpsEngine(1).prepare(box_scene(40, seed=1), **sched)
+    kept = [Path(n.split(": ", 1)[1].split(" ")[0]) for n in err.value.__notes__]
+    assert len(kept) == 1 and (kept[0] / "atoms.dump").is_file()
+    read_lammps_dump(kept[0] / "atoms.dump", kept[0] / "contacts.dump", box_scene(40, seed=1))
+    monkeypatch.undo()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "ok"))
+    (tmp_path / "ok").mkdir()
+    LammpsEngine(1).prepare(box_scene(40, seed=1), **sched)
+    assert list((tmp_path / "ok").iterdir()) == []
