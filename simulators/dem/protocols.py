@@ -51,10 +51,10 @@ ENGINE_VERSION = "numba-7"  # 2: taken to the static criterion; 3: quasi-static 
 # stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
 # order); on ≥ 2 threads (`config.THREADS`) the parallel loop, whose packings differ by
 # round-off, cached under their own key (`_key`); 6: `settle_static` balances the last few
-# grains alone (`static.balance_grains`), Newton only when a round stalls; the parallel loop
-# cut into slabs of grains (its key "-slabs"; one thread's steps unchanged bit for bit); 7: a
-# grain whose residual keeps growing (leaving an unstable perch) is let fall alone, its
-# neighbours held (`static._fall_alone`)
+# grains alone (`static.balance_grains`), Newton only when a round stalls; 7: a grain whose
+# residual keeps growing (leaving an unstable perch) is let fall alone, its neighbours held
+# (`static._fall_alone`); the parallel loop cut into slabs of grains (its key "-slabs"; one
+# thread's steps unchanged bit for bit)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3

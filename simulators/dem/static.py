@@ -418,18 +418,15 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
     sub.whist[0] = sim.whist[g]
     sub.inv_m[1:] = 0.0
     sub.inv_i[1:] = 0.0
-    weight = _weights(sim)[g]
     sub.start_local_damping()
-    dt = sim.dt
     done = 0
     try:
         while done < max_steps:
             rate = sub.contact_rates()[0]
-            sub.dt = max(sim.dt, min(1 / math.sqrt(rate), 200 * sim.dt)) if rate > 0 else dt
-            dt = sub.dt
+            if rate > 0:                 # without contacts (falling) the last step is kept
+                sub.dt = max(sim.dt, min(1 / math.sqrt(rate), 200 * sim.dt))
             done += sub.run(chunk)
-            F = sub.fout[0]
-            if (max(np.linalg.norm(F[:3]), np.linalg.norm(F[3:]) / r[g]) < tol * weight
+            if (_grain_residuals(sub, sub.fout[:1, :3], sub.fout[:1, 3:])[0] < tol
                     and sub.diag[7] == 0):
                 break
     except FloatingPointError:
@@ -442,9 +439,8 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
     sim.x[g] = sub.x[0]
     sim.v[g] = sim.w[g] = 0.0
     sim._build()
-    for s in range(sim.off[g], sim.off[g + 1]):
-        sim.hist[s] = 0.0
-    sim.hist[np.flatnonzero(sim.nbr == g)] = 0.0
+    sim.hist[sim.off[g]:sim.off[g + 1]] = 0.0      # g's old springs (rows i = g and j = g)
+    sim.hist[sim.nbr == g] = 0.0
     for a, b, h in zip(si, sj, sh, strict=True):
         if a != 0 and b != 0:
             continue
@@ -458,7 +454,7 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
     return True
 
 
-def balance_grains(sim, tol, max_grains=None, fall=True):
+def balance_grains(sim, tol, max_grains=None):
     """The few grains a minimiser leaves above `tol` × their weight, each balanced alone, its
     neighbours held (module docstring, step 2). A grain on two contacts has a mode the contacts
     hardly resist — rolling about the line through its contact points, restored only by
@@ -466,7 +462,8 @@ def balance_grains(sim, tol, max_grains=None, fall=True):
     along which the minimisers crawl (the default 5 000-grain cup: two such grains took 67 k
     steps to go from 6.6e-5 to 1e-5 of a weight, every other grain below 3e-6 after 2 k): it
     is rolled to balance (`_roll`); then every such grain gets Newton steps on its stiff
-    directions (`_stiff_newton`). A move is kept when the grain's residual falls; the
+    directions (`_stiff_newton`), and one still above `tol` is let fall alone (`_fall_alone`).
+    A move is kept when the grain's residual falls; the
     neighbours' small imbalance is left to the minimiser. Only when at most `max_grains`
     (default max(20, n/100)) grains are above `tol`. Returns the number of grains moved."""
     F, T = sim.static_forces()
@@ -485,7 +482,7 @@ def balance_grains(sim, tol, max_grains=None, fall=True):
         F2, T2 = (_roll(sim, g, arms, F, T) if len(arms) == 2 else (F, T))
         F2, T2 = _stiff_newton(sim, g, F2, T2, overlap)
         after = _grain_residuals(sim, F2, T2)[g]
-        if after > tol and fall and _fall_alone(sim, g, tol):
+        if after > tol and _fall_alone(sim, g, tol):
             F2, T2 = sim.static_forces()
             after = _grain_residuals(sim, F2, T2)[g]
         if np.isfinite(after) and after < res[g]:
