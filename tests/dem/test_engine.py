@@ -165,8 +165,10 @@ def test_parallel_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
 
 
 # largest difference between one thread and two, relative to each array's largest entry,
-# over 300 steps; measured: dynamics 5.4e-15 (springs), FIRE 1.1e-12 (forces; FIRE's global
-# norms mix every grain's round-off into each velocity)
+# over 300 steps; measured with numba-5's two-phase loop: dynamics 5.4e-15 (springs), FIRE
+# 1.1e-12 (forces; FIRE's global norms mix every grain's round-off into each velocity); with
+# the slab loop (which keeps the single pass's order within a slab): dynamics 2.1e-21, FIRE
+# 2.3e-12 — the dynamics bound is now far above what is reached
 ROUNDOFF = {"dynamics": 4e-14, "fire": 1e-11}
 
 
