@@ -3,9 +3,10 @@
 For each seed, `cup_scene(N, seed=s)` is prepared by ``prepare(scene)`` (the numba engine) and
 by ``prepare(scene, engine="lammps", mpi_ranks=R)``: both pour the same grains from the same
 start (the numba engine's jittered lattice and velocities) with the same stages and defaults,
-and both end in `simulators.dem.static.make_static` (FIRE and Newton on this engine's force
-law) — LAMMPS' state is read back with every contact and its tangential force
-(`simulators.dem.lammps.read_lammps_dump`). A filling that misses the static criterion is
+and both end in this engine's `protocols.relax` at the soft moduli (FIRE and Newton on this
+engine's force law) — LAMMPS' state is read back with every contact and its tangential force
+(`simulators.dem.lammps.read_lammps_dump`) and softened exactly first
+(`simulators.dem.lammps.relax_read_back`). A filling that misses the static criterion is
 reported (`NotStaticError`) and left out. Printed per packing: preparation wall and CPU time
 (LAMMPS' CPU is its processes' plus ours), contacts per grain (all grains; grains with a
 contact), grains without contacts, the fraction of grains with fewer than 4 contacts, the

@@ -10,9 +10,9 @@ Engine (`LammpsEngine`, ``prepare(scene, engine="lammps", mpi_ranks=N)``): the s
 pour are written as a LAMMPS input (`lammps_input`: ``pair_style granular`` with this engine's
 Hertz–Mindlin law and damping, ``fix wall/gran`` floor and cylinder or planes, gravity,
 ``nve/sphere``), run with ``mpirun -np N lmp``, read back with every pair and wall contact and
-its tangential force (`read_lammps_dump`), and brought to the static criterion by
-`simulators.dem.static.make_static`. The same call on a cluster prepares packings beyond one
-machine with more ranks.
+its tangential force (`read_lammps_dump`), and brought to the static criterion by this
+engine's `protocols.relax` from the soft moduli (`relax_read_back`). The same call on a
+cluster prepares packings beyond one machine with more ranks.
 """
 
 from __future__ import annotations
@@ -36,7 +36,9 @@ from simulators.dem import config as C
 from simulators.dem import contact_law as law
 from simulators.dem import protocols as P
 from simulators.dem.detect import box_walls, detect_contacts
+from simulators.dem.engine import Simulation
 from simulators.dem.packing import Packing
+from simulators.dem.static import finish
 
 BENCH_MATERIAL = {"young": 4.0e11, "poisson": 0.28, "friction": 0.5}
 
@@ -355,8 +357,8 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     the drag lets `settle_force` × its weight carry it (`_Script.calm`; the earlier settles
     stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
-    `final_crossings` and half that. The static criterion is then
-    `simulators.dem.static.make_static`'s.
+    `final_crossings` and half that. The state read back is then taken to the static
+    criterion by `relax_read_back`.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
@@ -611,16 +613,17 @@ class LammpsEngine(P.Engine):
         return info
 
     def prepare(self, scene, protocol=("pour",), progress=None, **schedule):
-        """Pour `scene` in LAMMPS (`lammps_input` takes the schedule; keys ``static_*`` go to
-        `make_static`), read it back with its contacts and make it static."""
-        from simulators.dem.static import make_static
-
-        static_kw = {k[len("static_"):]: v for k, v in schedule.items() if k.startswith("static_")}
-        run_kw = {k: v for k, v in schedule.items() if not k.startswith("static_")}
-        unknown = set(run_kw) - set(inspect.signature(lammps_input).parameters)
+        """Pour `scene` in LAMMPS (`lammps_input` takes the schedule; keys ``relax_*`` go to
+        `protocols.relax`), read it back with its contacts and take it to rest
+        (`relax_read_back`, at `lammps_input`'s ``soft``)."""
+        relax_kw = {k[len("relax_"):]: v for k, v in schedule.items() if k.startswith("relax_")}
+        run_kw = {k: v for k, v in schedule.items() if not k.startswith("relax_")}
+        unknown = (set(run_kw) - set(inspect.signature(lammps_input).parameters)) | (
+            set(relax_kw) - set(inspect.signature(P.relax).parameters) - {"progress"})
         if unknown:
             raise ValueError(f"unknown schedule parameters for the LAMMPS engine {sorted(unknown)}")
         lammps_input(scene, protocol, **run_kw)  # bad input fails before anything runs
+        soft = run_kw.get("soft", inspect.signature(lammps_input).parameters["soft"].default)
         t0 = time.perf_counter()
         # without a `workdir`, the run's directory is removed once the packing is static; when
         # LAMMPS or the static step fails it is kept (a long run is not lost) and named
@@ -632,7 +635,7 @@ class LammpsEngine(P.Engine):
                                   "protocol": ["pour"],
                                   "parameters": {"scene": scene.params(), "schedule": schedule},
                                   "log": {"lammps": info, "read_back": contact_summary(pk)}})
-            pk = make_static(pk, **static_kw)
+            pk = relax_read_back(pk, scene, soft=soft, progress=progress, **relax_kw)
         except BaseException as exc:
             exc.add_note(f"LAMMPS' run directory is kept: {d} (atoms.dump and contacts.dump "
                          "read back by simulators.dem.lammps.read_lammps_dump)")
@@ -641,6 +644,22 @@ class LammpsEngine(P.Engine):
             shutil.rmtree(d, ignore_errors=True)
         pk.provenance["elapsed_s"] = time.perf_counter() - t0
         return pk
+
+
+def relax_read_back(packing, scene, *, soft=1e-3, strict=None, progress=None, **relax_kw):
+    """A LAMMPS state read back (true moduli, near rest) taken to the static criterion the way
+    this engine's `prepare` takes a poured packing there: softened to moduli × `soft` in one
+    exact step (`protocols.stiffen_exact`: every overlap and Mindlin spring × soft^{−2/3}, every
+    contact force kept), then `protocols.relax` (soft minimisation, the wall friction mobilised
+    by the gravity cycle, static soft, stiffened exactly, final minimisation). Measured on the
+    20 000-grain cup poured by LAMMPS (6.6 weights off balance when read back): static in
+    755 s CPU, where `static.make_static` at the true moduli had not reached it after 35 min.
+    Returns the Packing with ``provenance["static"]``; raises `NotStaticError` as `finish`."""
+    sim = Simulation.from_packing(packing, damping=scene.damping)
+    log = {"soften": P.stiffen_exact(sim, soft)}
+    log["relax"] = P.relax(sim, scene, progress=progress, **relax_kw)
+    geo = {k: v for k, v in packing.geometry.items() if k != "walls"}
+    return finish(sim, geo, dict(packing.provenance), log, strict=strict)
 
 
 def contact_summary(pk):

@@ -22,6 +22,7 @@ from simulators.dem.lammps import (
     lammps_restitution,
     read_lammps_atoms,
     read_lammps_dump,
+    relax_read_back,
 )
 from simulators.dem.protocols import _scene_sim
 from simulators.dem.response import linear_response
@@ -449,14 +450,19 @@ def test_end_to_end_run_read_back(tmp_path):
 
 def test_read_back_run_made_static_has_the_grain_mass(run300):
     """The fast version of the slow 5 000-grain LAMMPS check (M̃ → M₀): the committed LAMMPS
-    run, read back with its contacts and taken to rest by `make_static` (≈ 18 s), meets the
-    static criterion and M̃(2π·1 Hz) is its grain mass (measured 3.4e-7; the bound is 10×)."""
-    _, pk = run300
-    rest = make_static(pk)
-    st = rest.provenance["static"]
-    assert st["static"] and st["force"] <= st["thresholds"]["force"]
-    m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
-    assert abs(m1 / rest.total_mass - 1) < 3.5e-6
+    run, read back with its contacts and taken to rest by `make_static` (≈ 9 s) or, as
+    `LammpsEngine.prepare` does, softened and relaxed (`relax_read_back`, ≈ 1 s), meets the
+    static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.8e-7 and 2.0e-7; the
+    bound is 10×). Relaxed soft it keeps the soft network, as this engine's pour does (4.48
+    contacts per grain against 4.08 at the true moduli; this engine's cups: 4.4–4.5)."""
+    sc, pk = run300
+    for rest, coordination in ((make_static(pk), (3.9, 4.3)),
+                               (relax_read_back(pk, sc, soft=FIXTURE_SCHEDULE["soft"]), (4.35, 4.6))):
+        st = rest.provenance["static"]
+        assert st["static"] and st["force"] <= st["thresholds"]["force"]
+        assert coordination[0] < st["coordination"] < coordination[1]
+        m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
+        assert abs(m1 / rest.total_mass - 1) < 3e-6
 
 
 @needs_lmp
@@ -465,16 +471,17 @@ def test_a_failed_static_step_keeps_the_lammps_run(tmp_path, monkeypatch):
     error names it (a 20 000-grain run takes an hour); on success it is removed."""
     import tempfile
 
+    import simulators.dem.lammps as lammps
     import simulators.dem.static as static
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     sched = dict(soft=1e-3, land=4, stiffen=(1e-2, 0.1, 1.0), settle_crossings=20,
                  stage_crossings=5, ramp_crossings=5, final_crossings=20)
 
-    def fail(pk, **kw):
+    def fail(pk, scene, **kw):
         raise static.NotStaticError("force = 1 (limit 0.0001)")
 
-    monkeypatch.setattr(static, "make_static", fail)
+    monkeypatch.setattr(lammps, "relax_read_back", fail)
     with pytest.raises(static.NotStaticError) as err:
         LammpsEngine(1).prepare(box_scene(40, seed=1), **sched)
     kept = [Path(n.split(": ", 1)[1].split(" ")[0]) for n in err.value.__notes__]
