@@ -341,15 +341,21 @@ class _Script:
         return n
 
 
-def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=100,
-                 land=4.0, stiffen=(1e-2, 1e-1, 1.0), low_gravity=0.05, stage_crossings=25,
+def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=20,
+                 land=4.0, stiffen=None, low_gravity=0.05, stage_crossings=25,
                  ramp_crossings=10, final_crossings=40, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
                  settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this
-    engine's `protocols.pour` and `protocols.relax` (parameters of the same names, the same
-    defaults): a fall and a landing run (`land` free-fall times in all) at stiffness `soft`
-    and restitution `prep_restitution`, and a settle; then, at gravity `low_gravity` × g and
-    with frictionless walls, stiffening in the steps `stiffen`; the wall friction back (springs
+    engine's `protocols.pour` (parameters of the same names, the same defaults): a fall and a
+    landing run (`land` free-fall times in all) at stiffness `soft` and restitution
+    `prep_restitution`, and a settle (at most `settle_crossings` crossing times). By default
+    (`stiffen` None) the state is then written at the soft moduli, and this engine's
+    `protocols.relax` takes it from there (`relax_read_back`), as after its own pour.
+
+    With `stiffen` (a sequence of stiffness scales ending at 1.0) LAMMPS also stiffens, by
+    dynamics as `protocols.relax` does with ``exact=False`` (the committed 300-grain run was
+    made so): at gravity `low_gravity` × g and with frictionless walls, stiffening in the
+    steps `stiffen`; the wall friction back (springs
     from zero) and the scene's restitution, gravity ramped back to g over `ramp_crossings`
     crossing times under a drag `ramp_drag`/crossing time. Where `relax` then minimises
     (FIRE), LAMMPS settles — the heavy part, on its ranks: a drag `settle_drag`/crossing time
@@ -358,7 +364,9 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
     `final_crossings` and half that. The state read back is then taken to the static
-    criterion by `relax_read_back`.
+    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks: 277 k
+    LAMMPS steps in 37 min, then static, packing fraction 0.5767 and f_g 1 953.7 Hz against
+    0.5745 and 1 946.8 ± 1.1 Hz for this engine's fillings: the dynamic stiffening compacts.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
@@ -377,9 +385,10 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     if protocol != ("pour",):
         raise ValueError(f"the LAMMPS engine prepares protocol 'pour' only, got {protocol!r}; "
                          "use the numba engine for tap, vibrate, compact")
-    stiffen = tuple(float(s) for s in stiffen)
-    if not 0 < soft <= 1 or not stiffen or stiffen[-1] != 1.0 or not land > 1:
-        raise ValueError("need 0 < soft ≤ 1, `stiffen` ending at 1.0 and land > 1")
+    stiffen = None if stiffen is None else tuple(float(s) for s in stiffen)
+    if not 0 < soft <= 1 or (stiffen is not None and (not stiffen or stiffen[-1] != 1.0)) or (
+            not land > 1):
+        raise ValueError("need 0 < soft ≤ 1, `stiffen` None or ending at 1.0, and land > 1")
     sc = scene
     g = 9.81
     mu_w = sc.wall_material["friction"]
@@ -411,25 +420,25 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
     c = s.law(soft, prep_restitution, 0.5 / tc, mu_w)
     s.run("settle", settle_crossings * tc, c, halt=s.calm(1e-6, 1e-1, 0.5 / tc))
-    # relax (protocols.relax)
-    s.add(f"variable grav equal {low_gravity * g:.10g}")
-    for k in stiffen:
-        if k > soft or k == stiffen[-1]:
-            tc = crossing_time(sc, k)
-            c = s.law(k, prep_restitution, 1.0 / tc, 0.0)
-            s.run(f"stiffen_{k:g}", stage_crossings * tc, c,
-                  halt=s.calm(100 * settle_ke, 10 * settle_force, 1.0 / tc))
-    tc = crossing_time(sc, 1.0)
-    c = s.law(1.0, e, ramp_drag / tc, mu_w)
-    s.add(f"variable grav equal ramp({low_gravity * g:.10g},{g})")
-    s.run("ramp", ramp_crossings * tc, c)
-    s.add(f"variable grav equal {g}")
-    c = s.law(1.0, e, settle_drag / tc, mu_w)
-    s.run("final", final_crossings * tc, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
-    # then no drag on translations (it would carry weight while anything creeps), a drag
-    # `spin_drag`/crossing time on the spins (protocols.relax)
-    c = s.law(1.0, e, spin_drag / tc, mu_w, spins_only=True)
-    s.run("free", final_crossings * tc / 2, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
+    if stiffen is not None:  # relax as before numba-4 (`protocols.relax`)
+        s.add(f"variable grav equal {low_gravity * g:.10g}")
+        for k in stiffen:
+            if k > soft or k == stiffen[-1]:
+                tc = crossing_time(sc, k)
+                c = s.law(k, prep_restitution, 1.0 / tc, 0.0)
+                s.run(f"stiffen_{k:g}", stage_crossings * tc, c,
+                      halt=s.calm(100 * settle_ke, 10 * settle_force, 1.0 / tc))
+        tc = crossing_time(sc, 1.0)
+        c = s.law(1.0, e, ramp_drag / tc, mu_w)
+        s.add(f"variable grav equal ramp({low_gravity * g:.10g},{g})")
+        s.run("ramp", ramp_crossings * tc, c)
+        s.add(f"variable grav equal {g}")
+        c = s.law(1.0, e, settle_drag / tc, mu_w)
+        s.run("final", final_crossings * tc, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
+        # then no drag on translations (it would carry weight while anything creeps), a drag
+        # `spin_drag`/crossing time on the spins (protocols.relax)
+        c = s.law(1.0, e, spin_drag / tc, mu_w, spins_only=True)
+        s.run("free", final_crossings * tc / 2, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
     # the state read back (the forces of the last step, the drag removed)
     walls = " ".join(f"f_w{k}[1] f_w{k}[2] f_w{k}[3] f_w{k}[4]" for k in range(len(sc.walls)))
     s.add(*(["unfix drag"] if s.drag else []), *(["unfix undrag"] if s.spins_only else []),
@@ -461,8 +470,11 @@ def _read_dump(path, item):
     raise ValueError(f"{path}: no 'ITEM: {item}' section (not a LAMMPS dump?)")
 
 
-def read_lammps_dump(atoms, contacts, scene, provenance=None):
+def read_lammps_dump(atoms, contacts, scene, provenance=None, stiffness=1.0):
     """A `Packing` of `scene` from the dumps `lammps_input` writes, with its contact network.
+    `stiffness`: the moduli scale LAMMPS ran at last (`lammps_input`'s ``soft`` without
+    ``stiffen``); the Packing's moduli are then the scene's × `stiffness`, its provenance
+    records ``stiffness`` (`relax_read_back` takes it back to the scene's moduli).
 
     Positions, radii, velocities and spins from ``atoms.dump``; pair and wall contacts from the overlaps (this
     engine's Hertz forces, `detect_contacts`); the tangential force of each pair from
@@ -486,6 +498,8 @@ def read_lammps_dump(atoms, contacts, scene, provenance=None):
         raise ValueError(f"{atoms}: radii differ from the scene's")
     r = scene.radii.copy()
     mat, wmat = dict(scene.material), dict(scene.wall_material)
+    mat["young"] *= stiffness
+    wmat["young"] *= stiffness
     E, nu, mu = mat["young"], mat["poisson"], mat["friction"]
     pc, wc = detect_contacts(x, r, mat, wmat, scene.walls)
     # pairs: tangential force on j by i (i < j) from the force on LAMMPS' first grain
@@ -518,7 +532,7 @@ def read_lammps_dump(atoms, contacts, scene, provenance=None):
     wc.tangential_force, wc.tangential_spring, wc.sliding = _elastic(
         ftw, ktw, wmat["friction"], wc.normal_force)
     prov = {"engine": "lammps", "protocol": ["pour"], "seed": scene.seed,
-            "parameters": {"scene": scene.params()}}
+            "parameters": {"scene": scene.params()}, "stiffness": float(stiffness)}
     prov.update(provenance or {})
     return Packing(
         positions=x, radii=r, masses=scene.grain_mass, inertia=0.4 * scene.grain_mass * r**2,
@@ -630,7 +644,8 @@ class LammpsEngine(P.Engine):
         d = self.workdir if self.workdir is not None else Path(tempfile.mkdtemp(prefix="lammps-"))
         try:
             info = self.run(scene, d, progress=progress, **run_kw)
-            pk = read_lammps_dump(d / "atoms.dump", d / "contacts.dump", scene)
+            pk = read_lammps_dump(d / "atoms.dump", d / "contacts.dump", scene,
+                                  stiffness=soft if run_kw.get("stiffen") is None else 1.0)
             pk.provenance.update({"engine_version": info.get("version", "?"),
                                   "protocol": ["pour"],
                                   "parameters": {"scene": scene.params(), "schedule": schedule},
@@ -647,19 +662,30 @@ class LammpsEngine(P.Engine):
 
 
 def relax_read_back(packing, scene, *, soft=1e-3, strict=None, progress=None, **relax_kw):
-    """A LAMMPS state read back (true moduli, near rest) taken to the static criterion the way
-    this engine's `prepare` takes a poured packing there: softened to moduli × `soft` in one
-    exact step (`protocols.stiffen_exact`: every overlap and Mindlin spring × soft^{−2/3}, every
-    contact force kept), then `protocols.relax` (soft minimisation, the wall friction mobilised
-    by the gravity cycle, static soft, stiffened exactly, final minimisation). Measured on the
-    20 000-grain cup poured by LAMMPS (6.6 weights off balance when read back): static in
-    755 s CPU, where `static.make_static` at the true moduli had not reached it after 35 min.
-    Returns the Packing with ``provenance["static"]``; raises `NotStaticError` as `finish`."""
+    """A LAMMPS state read back (`read_lammps_dump`, near rest) taken to the static criterion
+    the way this engine's `prepare` takes its poured packing there: at the scene's moduli ×
+    `soft` — a state read at other moduli (LAMMPS stiffened it, ``stiffen``) is first brought
+    there in one exact step (`protocols.stiffen_exact`: every overlap and Mindlin spring ×
+    (s/soft)^{2/3}, every contact force kept) — then `protocols.relax` (the wall friction
+    mobilised by the gravity cycle, static soft, stiffened exactly, final minimisation).
+    Measured on the 20 000-grain cup stiffened by LAMMPS (6.6 weights off balance when read
+    back): static in 755 s CPU, where `static.make_static` at the true moduli had not reached
+    it after 35 min. Returns the Packing at the scene's moduli with ``provenance["static"]``;
+    raises `NotStaticError` as `static.finish`."""
+    s = float(packing.provenance.get("stiffness", 1.0))
     sim = Simulation.from_packing(packing, damping=scene.damping)
-    log = {"soften": P.stiffen_exact(sim, soft)}
+    if s != 1.0:  # the same state as a simulation of the scene's grains at moduli × s
+        sim.material["young"] = scene.material["young"]
+        sim.wall_material["young"] = scene.wall_material["young"]
+        sim.stiffness_scale = s
+        sim.set_stiffness(s)
+    log = {}
+    if s != soft:
+        log["soften"] = P.stiffen_exact(sim, soft)
     log["relax"] = P.relax(sim, scene, progress=progress, **relax_kw)
     geo = {k: v for k, v in packing.geometry.items() if k != "walls"}
-    return finish(sim, geo, dict(packing.provenance), log, strict=strict)
+    prov = {k: v for k, v in packing.provenance.items() if k != "stiffness"}
+    return finish(sim, geo, prov, log, strict=strict)
 
 
 def contact_summary(pk):

@@ -37,8 +37,13 @@ LMP = shutil.which("lmp")
 needs_lmp = pytest.mark.skipif(LMP is None, reason="LAMMPS (lmp) is not installed")
 # a LAMMPS 2021 run of lammps_input(cup_scene(300), **FIXTURE_SCHEDULE) on one rank
 # (tests/data/lammps_cup300/in.prepare): the input and the dumps read back
-FIXTURE_SCHEDULE = dict(soft=1e-4, stiffen=(1e-3, 1e-2, 0.1, 1.0), ramp_crossings=20)
+FIXTURE_SCHEDULE = dict(soft=1e-4, stiffen=(1e-3, 1e-2, 0.1, 1.0), ramp_crossings=20, settle_crossings=100)
 FIXTURE = ROOT / "tests" / "data" / "lammps_cup300"
+# LAMMPS stiffening by dynamics (`lammps_input`'s ``stiffen``; by default it pours only)
+STIFFEN = (1e-2, 1e-1, 1.0)
+# a LAMMPS 2021 run of lammps_input(cup_scene(300)) on one rank, the default: poured and
+# settled at moduli × 1e-3, this engine's relax to follow (`LammpsEngine(1).run`, 2 s)
+POUR = ROOT / "tests" / "data" / "lammps_cup300_pour"
 
 DATA = """LAMMPS data file (hand made)
 
@@ -156,7 +161,16 @@ def _tsuji_ratio(e):
 
 def test_input_writes_this_engines_contact_law(tmp_path):
     sc = cup_scene(2000, seed=3)
-    lines = lammps_input(sc).splitlines()
+    # by default LAMMPS pours and settles at the soft moduli, and this engine's relax follows
+    plain = lammps_input(sc).splitlines()
+    stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(plain), re.M)
+    assert [s for s, _ in stages] == ["fall", "land", "settle"]
+    assert all(_after(ln, "hertz")[0] == pytest.approx(4 / 3 * 411e9 / (2 * (1 - 0.28**2)) * 1e-3,
+                                                       rel=1e-9)
+               for ln in plain if ln.startswith("pair_coeff"))
+    assert plain[-1] == "run 0" and "write_data final.data" in plain
+    # with `stiffen`, LAMMPS also stiffens by dynamics
+    lines = lammps_input(sc, stiffen=STIFFEN).splitlines()
     E, nu, Ew, nuw = 411e9, 0.28, 70e9, 0.33  # tungsten grains, aluminium cup
     Es = E / (2 * (1 - nu**2))
     Gs = E / (4 * (2 - nu) * (1 + nu))
@@ -211,7 +225,7 @@ def test_input_writes_this_engines_contact_law(tmp_path):
 
 def test_input_box_planes():
     sc = box_scene(500, friction=0.3)
-    lines = lammps_input(sc).splitlines()
+    lines = lammps_input(sc, stiffen=STIFFEN).splitlines()
     lx = sc.geometry["lx"]
     walls = [ln for ln in lines if ln.startswith("fix w") and "wall/gran" in ln][-5:]
     shapes = [" ".join(ln.split()[-4:-1]) for ln in walls]
@@ -367,6 +381,42 @@ def test_read_back_forces_are_lammps_forces(run300):
     assert err[exact].max() < 1e-8
 
 
+def test_poured_run_read_back_at_the_soft_moduli_and_relaxed():
+    """The committed default run (LAMMPS pours, this engine relaxes): its input is what
+    `lammps_input` writes; read back at moduli × 1e-3, LAMMPS' pair normal forces are this
+    engine's Hertz force there plus the Tsuji damping of the pour's restitution 0.3 (measured
+    to round-off); `relax_read_back` (≈ 1.4 s) makes it static at the true moduli with the
+    grain mass at 1 Hz (measured 2e-7; the bound 10×) and the contacts per grain of this
+    engine's pour of the same scene (4.35 against 4.33)."""
+    sc = cup_scene(300)
+    assert lammps_input(sc) == (POUR / "in.prepare").read_text()
+    pk = read_lammps_dump(POUR / "atoms.dump", POUR / "contacts.dump", sc, stiffness=1e-3)
+    assert pk.provenance["stiffness"] == 1e-3 and pk.material["young"] == pytest.approx(411e6)
+    lines = (POUR / "contacts.dump").read_text().splitlines()
+    c = np.loadtxt(lines[9:], ndmin=2)
+    m, r, v = pk.masses, pk.radii, pk.velocities
+    Es = 411e6 / (2 * (1 - 0.28**2))
+    pc = pk.contacts
+    i, j = pc.pairs.T
+    Rs, ms = r[i] * r[j] / (r[i] + r[j]), m[i] * m[j] / (m[i] + m[j])
+    hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
+    vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
+    damp = -law.damping_from_restitution(0.3) * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn
+    lam = {(min(p, q), max(p, q)): (f, p < q) for p, q, f in
+           zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
+    fl = np.array([(-1 if lam[(p, q)][1] else 1) * lam[(p, q)][0] @ n
+                   for (p, q), n in zip(pc.pairs, pc.normals, strict=True)])
+    np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9, atol=1e-8 * hertz.mean())
+    rest = relax_read_back(pk, sc)
+    st = rest.provenance["static"]
+    assert st["static"] and st["force"] <= st["thresholds"]["force"]
+    assert rest.material["young"] == 411e9 and "stiffness" not in rest.provenance
+    m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
+    assert abs(m1 / rest.total_mass - 1) < 2e-6
+    ours = prepare(sc, cache=False).provenance["static"]["coordination"]
+    assert abs(st["coordination"] - ours) < 0.1
+
+
 # ------------------------------------------------------------------ LAMMPS itself (needs lmp)
 def _lammps(tmp_path, body):
     """Run a small LAMMPS input; return the numbers it prints as ``name value`` lines."""
@@ -381,8 +431,9 @@ def _lammps(tmp_path, body):
 
 
 def _law_lines(sc):
-    """The engine's last contact law (true stiffness, the scene's restitution) as written."""
-    lines = lammps_input(sc).splitlines()
+    """The engine's last contact law (true stiffness, the scene's restitution) as written when
+    LAMMPS stiffens."""
+    lines = lammps_input(sc, stiffen=STIFFEN).splitlines()
     return ["pair_style granular", *(next(ln for ln in reversed(lines) if ln.startswith(key))
                                      for key in ("timestep", "pair_coeff", "fix w0 ", "fix w1 "))]
 
