@@ -45,7 +45,7 @@ from simulators.dem.packing import Packing
 from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-7"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+ENGINE_VERSION = "numba-8"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
 # stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
 # stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
@@ -54,7 +54,8 @@ ENGINE_VERSION = "numba-7"  # 2: taken to the static criterion; 3: quasi-static 
 # grains alone (`static.balance_grains`), Newton only when a round stalls; 7: a grain whose
 # residual keeps growing (leaving an unstable perch) is let fall alone, its neighbours held
 # (`static._fall_alone`); the parallel loop cut into slabs of grains (its key "-slabs"; one
-# thread's steps unchanged bit for bit)
+# thread's steps unchanged bit for bit); 8: `relax` mobilises the wall friction without a soft
+# minimisation before (the gravity cycle undid it)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -359,13 +360,16 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     at the true moduli: the grains that must still roll or settle get there in fewer steps).
     So, with ``exact`` (the default):
 
-    1. minimise at the soft moduli (`settle_static`, `method`) to 1e-3 of a weight; then, still
-       soft, mobilise the wall friction (`_gravity_cycle`, `mobilise` steps down to
-       `low_gravity` × g with frictionless walls and back up with friction, each minimised to
-       `step_tol`, at most `step_crossings` crossing times: the Janssen effect; without it the
-       wall friction is whatever the settling left, on the poured 1 500-grain cup a side share
-       of −0.005 against +0.30, and −0.07 on the default 5 000-grain cup); then minimise to
-       `soft_tol` × each grain's weight (at most `soft_rounds` rounds): static there;
+    1. at the soft moduli, mobilise the wall friction (`_gravity_cycle`, `mobilise` steps down
+       to `low_gravity` × g with frictionless walls and back up with friction, each minimised
+       (`settle_static`, `method`) to `step_tol`, at most `step_crossings` crossing times: the
+       Janssen effect; without it the wall friction is whatever the settling left, on the
+       poured 1 500-grain cup a side share of −0.005 against +0.30, and −0.07 on the default
+       5 000-grain cup); then minimise to `soft_tol` × each grain's weight (at most
+       `soft_rounds` rounds): static there. (Until numba-8 a minimisation to 1e-3 of a weight
+       came first; the cycle's first step, gravity lowered, undoes it: without it the poured
+       1 500-grain cups of seeds 0–5 took 217 k steps in all against 272 k, their side shares
+       0.26–0.30 as before);
     2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and
        Mindlin spring × s = soft^{2/3}, every contact force kept, no contact slides);
     3. minimise to `static_tol` × the weight what the move left (`settle_static`: at most
@@ -377,9 +381,9 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     minimisation 359 k → 34 k steps. The packings keep the soft network (4.45 contacts per
     grain, against 4.25 stiffened by dynamics: contacts at the smallest forces open then).
 
-    ``exact=False`` (and any frictionless packing) stiffens by dynamics instead, quasi-statically: expanding against
-    frictional walls reverses the wall friction or wedges the packing, so after step 1 (to
-    1e-3 of a weight) the walls are made frictionless and, together, gravity is lowered to
+    ``exact=False`` (and any frictionless packing) stiffens by dynamics instead,
+    quasi-statically: expanding against frictional walls reverses the wall friction or wedges
+    the packing, so after a minimisation at the soft moduli to 1e-3 of a weight the walls are made frictionless and, together, gravity is lowered to
     `low_gravity` × g and the moduli raised in `stiffen_steps` geometric steps, the Mindlin
     springs scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
     weight (at most `step_crossings` sound-crossing times' worth of steps); then the wall
@@ -404,7 +408,6 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
                              max_steps=_steps(sim, crossings * _crossing_time(sim, scene)),
                              progress=progress)
 
-    info.append({"soft": minimise(max(soft_tol, 1e-3), static_crossings)})
     # the exact step needs the tangential springs: a frictionless packing has none, and its
     # contact constraints are dependent (near-isostatic, more contacts than its network can
     # satisfy independently: the move's KKT system is singular, seen on a 300-grain cup), so
@@ -419,6 +422,7 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
         info.append(minimise(static_tol, static_crossings, static_rounds, newton_start,
                              balance=True))
         return info
+    info.append({"soft": minimise(max(soft_tol, 1e-3), static_crossings)})
     steps = _gravity_cycle(sim, low_gravity, stiffen_steps, minimise, step_tol, step_crossings,
                            up_steps=ramp_steps, stiffness=1.0)
     info.append({"stiffen_and_ramp_steps": steps})
