@@ -55,7 +55,8 @@ ENGINE_VERSION = "numba-8"  # 2: taken to the static criterion; 3: quasi-static 
 # residual keeps growing (leaving an unstable perch) is let fall alone, its neighbours held
 # (`static._fall_alone`); the parallel loop cut into slabs of grains (its key "-slabs"; one
 # thread's steps unchanged bit for bit); 8: `relax` mobilises the wall friction without a soft
-# minimisation before (the gravity cycle undid it)
+# minimisation before (the gravity cycle undid it); its minimisations aim at half the static
+# criterion (0.1 before)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -350,8 +351,8 @@ def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings, up_steps=N
 
 
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
-          step_crossings=3, restitution=None, soft_tol=0.1 * C.STATIC_FORCE, static_crossings=200,
-          static_rounds=20, static_tol=0.1 * C.STATIC_FORCE, method="local", newton_start=1e-3,
+          step_crossings=3, restitution=None, soft_tol=0.5 * C.STATIC_FORCE, static_crossings=200,
+          static_rounds=20, static_tol=0.5 * C.STATIC_FORCE, method="local", newton_start=1e-3,
           exact=True, soft_rounds=20, mobilise=5, progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`).
 
@@ -380,6 +381,10 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     stiffened by 30 + 15 dynamic steps, 31 s so (20 s without the gravity cycle); its final
     minimisation 359 k → 34 k steps. The packings keep the soft network (4.45 contacts per
     grain, against 4.25 stiffened by dynamics: contacts at the smallest forces open then).
+    Both minimisations aim at half the static criterion (`soft_tol`, `static_tol`; 0.1 of it
+    before numba-8): the default 5 000-grain cup of seeds 0–2 then took 162.7 k steps in all
+    against 183.7 k (the final stiff round of seed 0, two grains of three contacts leaning on
+    each other, 18 k → 1 k), the 1 500-grain cups of seeds 0–5 209.8 k against 217.3 k.
 
     ``exact=False`` (and any frictionless packing) stiffens by dynamics instead,
     quasi-statically: expanding against frictional walls reverses the wall friction or wedges
