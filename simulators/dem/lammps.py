@@ -364,9 +364,10 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
     `final_crossings` and half that. The state read back is then taken to the static
-    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks: 277 k
-    LAMMPS steps in 37 min, then static, packing fraction 0.5767 and f_g 1 953.7 Hz against
-    0.5745 and 1 946.8 ± 1.1 Hz for this engine's fillings: the dynamic stiffening compacts.
+    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks: with
+    ``stiffen=(1e-2, 0.1, 1.0)`` 277 k LAMMPS steps in 37 min, packing fraction 0.5767, f_g
+    1 953.7 Hz; by default 80 k steps in 3 min 35 s, 0.5764, 1 957.8 Hz; this engine's own
+    fillings 0.5745 and 1 946.8 ± 1.1 Hz (LAMMPS' pour is denser: README).
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
@@ -420,7 +421,7 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
     c = s.law(soft, prep_restitution, 0.5 / tc, mu_w)
     s.run("settle", settle_crossings * tc, c, halt=s.calm(1e-6, 1e-1, 0.5 / tc))
-    if stiffen is not None:  # relax as before numba-4 (`protocols.relax`)
+    if stiffen is not None:  # stiffened by dynamics, as `protocols.relax(exact=False)`
         s.add(f"variable grav equal {low_gravity * g:.10g}")
         for k in stiffen:
             if k > soft or k == stiffen[-1]:
