@@ -164,20 +164,29 @@ def test_parallel_loop_is_the_same_bit_for_bit_on_2_and_3_threads(mode):
         np.testing.assert_array_equal(p, q)
 
 
-# largest difference between one thread and two, relative to each array's largest entry,
-# over 300 steps; measured with numba-5's two-phase loop: dynamics 5.4e-15 (springs), FIRE
-# 1.1e-12 (forces; FIRE's global norms mix every grain's round-off into each velocity); with
-# the slab loop (which keeps the single pass's order within a slab): dynamics 2.1e-21, FIRE
-# 2.3e-12 — the dynamics bound is now far above what is reached
-ROUNDOFF = {"dynamics": 4e-14, "fire": 1e-11}
+# one thread against two over 300 steps, measured with the slab loop: in dynamics the state
+# is the same bit for bit (within a slab the single pass's order is kept) and only the kinetic
+# energy, a global sum taken block by block, differs: 6.5e-16 of itself; under FIRE, whose
+# global norms mix every grain's round-off into each velocity, the largest difference relative
+# to each array's largest entry is 2.3e-12 (forces). (numba-5's two-phase loop: 5.4e-15 and
+# 1.1e-12.)
+ROUNDOFF = {"dynamics": 5e-15, "fire": 1e-11}
 
 
 @pytest.mark.parametrize("mode", ["dynamics", "fire"])
 def test_single_pass_and_parallel_loop_agree_to_roundoff(mode):
-    """One thread (the single-pass loop) and two (the slab loop) from a common start:
-    the same contact laws and integration, forces summed in another order, so the states
-    agree to round-off (`ROUNDOFF`) and are not the same bit for bit (two loops ran)."""
+    """One thread (the single-pass loop) and two (the slab loop) from a common start, the same
+    contact laws and integration: in dynamics the state is the same bit for bit and the
+    kinetic energy, summed in another order, agrees to round-off; under FIRE everything agrees
+    to round-off (`ROUNDOFF`); neither is identical throughout (two loops ran)."""
     (a, na), (b, nb) = _run_on(1, mode), _run_on(2, mode)
     assert na == nb > 0
+    if mode == "dynamics":
+        for k, (p, q) in enumerate(zip(a, b, strict=True)):
+            if k != 6:                   # positions, velocities, springs, forces, wall forces
+                np.testing.assert_array_equal(p, q)
+        rel = np.abs(a[6] - b[6]) / np.maximum(np.abs(a[6]), 1e-300)  # the diagnostics
+        assert 0.0 < rel.max() < ROUNDOFF[mode], rel
+        return
     rel = [np.max(np.abs(p - q)) / max(np.max(np.abs(p)), 1e-300) for p, q in zip(a, b, strict=True)]
     assert 0.0 < max(rel) < ROUNDOFF[mode], rel
