@@ -675,7 +675,10 @@ def relax_read_back(packing, scene, *, soft=1e-3, strict=None, progress=None, **
     raises `NotStaticError` as `static.finish`."""
     s = float(packing.provenance.get("stiffness", 1.0))
     sim = Simulation.from_packing(packing, damping=scene.damping)
-    if s != 1.0:  # the same state as a simulation of the scene's grains at moduli × s
+    if s != 1.0:
+        # read at the scene's moduli × s: the same state as a simulation at the scene's moduli
+        # scaled by s. The scale is set before `set_stiffness`, which then rescales no spring
+        # (they already are the springs at × s) and only updates E*, G* and the step
         sim.material["young"] = scene.material["young"]
         sim.wall_material["young"] = scene.wall_material["young"]
         sim.stiffness_scale = s

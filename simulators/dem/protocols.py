@@ -388,8 +388,9 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
 
     ``exact=False`` (and any frictionless packing) stiffens by dynamics instead,
     quasi-statically: expanding against frictional walls reverses the wall friction or wedges
-    the packing, so after a minimisation at the soft moduli to 1e-3 of a weight the walls are made frictionless and, together, gravity is lowered to
-    `low_gravity` × g and the moduli raised in `stiffen_steps` geometric steps, the Mindlin
+    the packing, so after a minimisation at the soft moduli to 1e-3 of a weight the walls are
+    made frictionless and, together, gravity is lowered to `low_gravity` × g and the moduli
+    raised in `stiffen_steps` geometric steps, the Mindlin
     springs scaled with the overlaps (`_scale_load`), each step minimised to `step_tol` × the
     weight (at most `step_crossings` sound-crossing times' worth of steps); then the wall
     friction comes back (springs from zero) and gravity is raised back to g in `ramp_steps`

@@ -444,7 +444,7 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
     for a, b, h in zip(si, sj, sh, strict=True):
         if a != 0 and b != 0:
             continue
-        A, B, h = near[a], near[b], h
+        A, B = near[a], near[b]
         if A > B:
             A, B, h = B, A, -h       # ξ belongs to the force on the second grain
         row = slice(sim.off[A], sim.off[A + 1])

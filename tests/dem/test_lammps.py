@@ -288,8 +288,8 @@ def test_fixture_input_is_regenerated_exactly():
     assert text == (FIXTURE / "in.prepare").read_text()
 
 
-def _dump(name):
-    lines = (FIXTURE / name).read_text().splitlines()
+def _dump(name, fixture=FIXTURE):
+    lines = (fixture / name).read_text().splitlines()
     head = next(k for k, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")
                 or ln.startswith("ITEM: ENTRIES"))
     return lines[head].split()[2:], np.loadtxt(lines[head + 1:], ndmin=2)
@@ -322,6 +322,25 @@ def test_read_back_carries_the_contact_network(run300):
     np.testing.assert_allclose(pk.velocities, a[:, [cols.index(k) for k in ("vx", "vy", "vz")]])
 
 
+def _pair_normal_forces(pk, c, Es, restitution):
+    """Per pair contact of `pk`: LAMMPS' normal force (from the ``contacts.dump`` rows `c`, on
+    its first grain, signed as the repulsion along i → j), and this engine's Hertz force and
+    Tsuji damping at the dumped velocities for the effective modulus `Es`."""
+    m, r, v = pk.masses, pk.radii, pk.velocities
+    pc = pk.contacts
+    i, j = pc.pairs.T
+    Rs, ms = r[i] * r[j] / (r[i] + r[j]), m[i] * m[j] / (m[i] + m[j])
+    hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
+    vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
+    damp = (-law.damping_from_restitution(restitution)
+            * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn)
+    lam = {(min(p, q), max(p, q)): (f, p < q) for p, q, f in
+           zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
+    fl = np.array([(-1 if lam[(p, q)][1] else 1) * lam[(p, q)][0] @ n
+                   for (p, q), n in zip(pc.pairs, pc.normals, strict=True)])
+    return fl, hertz, damp
+
+
 def test_read_back_forces_are_lammps_forces(run300):
     """LAMMPS' own forces against the packing's: its pair normal force is this engine's Hertz
     force plus the Tsuji damping at the dumped velocities (the same law, to round-off); its
@@ -333,19 +352,10 @@ def test_read_back_forces_are_lammps_forces(run300):
     m, r, v = pk.masses, pk.radii, pk.velocities
     w = m * 9.81
     E, nu = 411e9, 0.28
-    Es = E / (2 * (1 - nu**2))
     beta = law.damping_from_restitution(0.5)
     pc = pk.contacts
     i, j = pc.pairs.T
-    Rs, ms = r[i] * r[j] / (r[i] + r[j]), m[i] * m[j] / (m[i] + m[j])
-    hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
-    vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
-    damp = -beta * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn
-    # LAMMPS' normal force on its first grain; signed as the repulsion along i → j
-    lam = {(min(p, q), max(p, q)): (f, p < q) for p, q, f in
-           zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
-    fl = np.array([(-1 if lam[(p, q)][1] else 1) * lam[(p, q)][0] @ n
-                   for (p, q), n in zip(pc.pairs, pc.normals, strict=True)])
+    fl, hertz, damp = _pair_normal_forces(pk, c, E / (2 * (1 - nu**2)), 0.5)
     # measured 1e-10 (3e-9 of the mean force on the least loaded contacts)
     np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9, atol=1e-8 * hertz.mean())
     np.testing.assert_allclose(pc.normal_force, hertz, rtol=1e-12)
@@ -392,20 +402,8 @@ def test_poured_run_read_back_at_the_soft_moduli_and_relaxed():
     assert lammps_input(sc) == (POUR / "in.prepare").read_text()
     pk = read_lammps_dump(POUR / "atoms.dump", POUR / "contacts.dump", sc, stiffness=1e-3)
     assert pk.provenance["stiffness"] == 1e-3 and pk.material["young"] == pytest.approx(411e6)
-    lines = (POUR / "contacts.dump").read_text().splitlines()
-    c = np.loadtxt(lines[9:], ndmin=2)
-    m, r, v = pk.masses, pk.radii, pk.velocities
-    Es = 411e6 / (2 * (1 - 0.28**2))
-    pc = pk.contacts
-    i, j = pc.pairs.T
-    Rs, ms = r[i] * r[j] / (r[i] + r[j]), m[i] * m[j] / (m[i] + m[j])
-    hertz = 4 / 3 * Es * np.sqrt(Rs * pc.overlaps) * pc.overlaps
-    vn = np.sum((v[j] - v[i]) * pc.normals, axis=1)
-    damp = -law.damping_from_restitution(0.3) * np.sqrt(ms * 2 * Es * np.sqrt(Rs * pc.overlaps)) * vn
-    lam = {(min(p, q), max(p, q)): (f, p < q) for p, q, f in
-           zip(c[:, 0].astype(int) - 1, c[:, 1].astype(int) - 1, c[:, 3:6], strict=True)}
-    fl = np.array([(-1 if lam[(p, q)][1] else 1) * lam[(p, q)][0] @ n
-                   for (p, q), n in zip(pc.pairs, pc.normals, strict=True)])
+    _, c = _dump("contacts.dump", POUR)
+    fl, hertz, damp = _pair_normal_forces(pk, c, 411e6 / (2 * (1 - 0.28**2)), 0.3)
     np.testing.assert_allclose(fl, hertz + damp, rtol=1e-9, atol=1e-8 * hertz.mean())
     rest = relax_read_back(pk, sc)
     st = rest.provenance["static"]
@@ -519,7 +517,8 @@ def test_read_back_run_made_static_has_the_grain_mass(run300):
 @needs_lmp
 def test_a_failed_static_step_keeps_the_lammps_run(tmp_path, monkeypatch):
     """When the static step after a LAMMPS run fails, the run's directory is kept and the
-    error names it (a 20 000-grain run takes an hour); on success it is removed."""
+    error names it (LAMMPS' 20 000-grain pour takes minutes, its stiffening an hour); on
+    success it is removed."""
     import tempfile
 
     import simulators.dem.lammps as lammps
