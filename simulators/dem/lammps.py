@@ -166,8 +166,9 @@ def lammps_restitution(e):
     return float(brentq(lambda x: law.lammps_tsuji_beta(x) - beta, 0.0, 1.0, xtol=1e-14))
 
 
-def contact_coefficients(scene, scale=1.0):
-    """LAMMPS coefficients of this engine's law at stiffness `scale` (both moduli × `scale`).
+def contact_coefficients(scene, scale=1.0, dt_fraction=C.DT_FRACTION):
+    """LAMMPS coefficients of this engine's law at stiffness `scale` (both moduli × `scale`),
+    and its step, `dt_fraction` × the Rayleigh time.
 
     ``hertz kn`` and ``mindlin kt`` take the prefactors (F = kn √(R*δ) δ, k_t = kt √(R*δ)):
     kn = (4/3) E*, kt = 8 G* with this engine's mixing, for pairs and for the walls. This
@@ -185,7 +186,7 @@ def contact_coefficients(scene, scale=1.0):
          "kt": 8.0 * law.effective_shear(E, nu, E, nu),
          "kn_wall": 4.0 / 3.0 * law.effective_young(E, nu, Ew, w["poisson"]),
          "kt_wall": 8.0 * law.effective_shear(E, nu, Ew, w["poisson"]),
-         "dt": C.DT_FRACTION * law.rayleigh_time(float(scene.radii.min()), m["density"], E, nu)}
+         "dt": dt_fraction * law.rayleigh_time(float(scene.radii.min()), m["density"], E, nu)}
     a = math.sqrt(r * (mass * 9.81 / (c["kn_wall"] * math.sqrt(r))) ** (2 / 3))  # √(R δ) at m g
     c["kr_wall"] = c["kt_wall"] * a
     c["gr_wall"] = 2.0 * math.sqrt(c["kr_wall"] * mass)
@@ -254,21 +255,25 @@ class _Script:
         self.scene = scene
         self.lines = []
         self.walls = None  # (stiffness, friction) of the installed wall fixes
-        self.drag = False
-        self.spins_only = False
+        self.wall_fixes = []  # their commands
+        self.walls_ran = False  # whether a run has used them
+        self.drag = None  # the fixes of the installed drag
         self.mass = float(np.mean(scene.grain_mass))
         self.ke_scale = float(np.sum(scene.grain_mass) * 9.81 * 2 * scene.radii.mean())
 
     def add(self, *lines):
         self.lines += lines
 
-    def law(self, scale, restitution, drag, wall_friction, spins=True, spins_only=False):
-        """Contact law at stiffness `scale`, restitution, drag rate (1/s) and wall friction.
-        Pairs keep their Mindlin history; the walls are re-made (springs from zero) only when
-        their stiffness or friction changes, and keep their restitution otherwise. `spins`:
-        the drag acts on the spins too; `spins_only`: on the spins alone."""
+    def law(self, scale, restitution, drag, wall_friction, spins_only=False,
+            dt_fraction=C.DT_FRACTION):
+        """Contact law at stiffness `scale`, restitution, drag rate (1/s), wall friction and
+        step (`dt_fraction` × the Rayleigh time). Pairs keep their Mindlin history; the walls
+        are re-made (springs from zero) only when their stiffness or friction changes, and
+        keep their restitution otherwise. The drag is this engine's global damping
+        (`Simulation.global_damping`): F = −γ m v and T = −γ I ω at the rate γ = `drag`
+        (`spins_only`: T alone)."""
         sc = self.scene
-        c = contact_coefficients(sc, scale)
+        c = contact_coefficients(sc, scale, dt_fraction)
         e = lammps_restitution(restitution)
         gt = C.TANGENTIAL_DAMPING
         pair = (f"pair_coeff * * hertz {c['kn']:.10g} {e:.10g} tangential mindlin "
@@ -279,9 +284,10 @@ class _Script:
         self.add(f"timestep {c['dt']:.10g}", pair + " damping tsuji")
         murw = sc.wall_material.get("rolling_friction", 0.0) if wall_friction > 0 else 0.0
         if self.walls != (scale, wall_friction):
+            if self.walls is not None:
+                self.add(*(f"unfix w{k}" for k in range(len(sc.walls))))
+            self.wall_fixes = []
             for k, w in enumerate(sc.walls):
-                if self.walls is not None:
-                    self.add(f"unfix w{k}")
                 # LAMMPS' zcylinder takes R* = 2Rr/(2R − r) (a wall of radius −2R) where this
                 # engine takes R* = r: its stiffnesses × √(1 − r/2R) give this engine's forces
                 f = math.sqrt(1 - float(sc.radii.mean()) / (2 * w["radius"])) if (
@@ -290,34 +296,27 @@ class _Script:
                        f"{f * c['kt_wall']:.10g} {gt} {wall_friction:.10g}")
                 if murw > 0:
                     law += f" rolling sds {c['kr_wall']:.10g} {c['gr_wall']:.10g} {murw:.10g}"
-                self.add(f"fix w{k} all wall/gran {law} damping tsuji {_wall_shape(w)} contacts")
+                self.wall_fixes.append(
+                    f"fix w{k} all wall/gran {law} damping tsuji {_wall_shape(w)} contacts")
+            self.add(*self.wall_fixes)
             self.walls = (scale, wall_friction)
+            self.walls_ran = False
         if self.drag:
-            self.add("unfix drag")
-        if self.spins_only:
-            self.add("unfix undrag")
-            self.spins_only = False
-        self.drag = drag > 0
-        if not self.drag:
+            self.add(*(f"unfix {fx}" for fx in self.drag))
+        self.drag = None
+        if not drag > 0:
             return c
-        # the drag F = −γ m v of this engine's global damping; once the grains have landed a
-        # Langevin thermostat at zero temperature (no noise), whose ``omega yes`` also drags
-        # the spins (rate 10/3 γ) that ``fix viscous`` leaves free (a grain spinning about
-        # the axis through its two contacts never stops)
-        if spins_only:
-            # this engine's drag on spins alone (rate `drag`): the Langevin drag with its
-            # translational part, m v (3/10) drag, given back by an added force
-            k = 0.3 * drag
-            self.add(f"fix drag all langevin 0.0 0.0 {1.0 / k:.10g} 1 omega yes",
-                     f"variable undragx atom mass*vx*{k:.10g}",
-                     f"variable undragy atom mass*vy*{k:.10g}",
-                     f"variable undragz atom mass*vz*{k:.10g}",
-                     "fix undrag all addforce v_undragx v_undragy v_undragz")
-        elif spins:
-            self.add(f"fix drag all langevin 0.0 0.0 {1.0 / drag:.10g} 1 omega yes")
-        else:
-            self.add(f"fix drag all viscous {drag * self.mass:.10g}")
-        self.spins_only = spins_only
+        # LAMMPS' Langevin drags the spins 10/3 times faster than the translations (``omega
+        # yes``, measured): set to drag the spins at γ (damp 10/(3γ)), its translational drag
+        # k m v (k = 0.3 γ) is brought to γ m v (or to zero, `spins_only`) by an added force
+        k = 0.3 * drag
+        extra = k - (0.0 if spins_only else drag)
+        self.add(f"fix drag all langevin 0.0 0.0 {1.0 / k:.10g} 1 omega yes",
+                 f"variable undragx atom mass*vx*{extra:.10g}",
+                 f"variable undragy atom mass*vy*{extra:.10g}",
+                 f"variable undragz atom mass*vz*{extra:.10g}",
+                 "fix undrag all addforce v_undragx v_undragy v_undragz")
+        self.drag = ("drag", "undrag")
         return c
 
     def calm(self, ke, force, drag):
@@ -330,8 +329,15 @@ class _Script:
         return "v_calm > 0.5"
 
     def run(self, label, seconds, c, halt=None, every=None):
-        """Run for `seconds` (s), stopped early when `halt` (a LAMMPS condition) holds."""
+        """Run for `seconds` (s), stopped early when `halt` (a LAMMPS condition) holds.
+
+        LAMMPS 2021's ``fix wall/gran`` converts its tsuji coefficient again at every ``run``
+        (one fix bouncing a grain in three runs: restitution 0.62, 0.47, 0.63); walls that a
+        run has used are re-made before the next (their Mindlin springs from zero)."""
         n = max(1, int(math.ceil(seconds / c["dt"])))
+        if self.walls_ran:
+            self.add(*(f"unfix w{k}" for k in range(len(self.wall_fixes))), *self.wall_fixes)
+        self.walls_ran = True
         self.add(f'print "STAGE {label} {n}"')
         if halt:
             self.add(f"fix halt all halt {every or max(100, n // 50)} {halt} error continue")
@@ -342,7 +348,7 @@ class _Script:
 
 
 def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=20,
-                 land=4.0, stiffen=None, low_gravity=0.05, stage_crossings=25,
+                 dt_fraction=P.POUR_DT_FRACTION, land=4.0, stiffen=None, low_gravity=0.05, stage_crossings=25,
                  ramp_crossings=10, final_crossings=40, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
                  settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this
@@ -374,13 +380,15 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     force on the grain) and ``contacts.dump`` (per pair in contact: ids, distance, normal and
     tangential force on the first grain), read back by `read_lammps_dump`.
 
-    Differences that remain with LAMMPS 2021: the drag on the spins is 10/3 times stronger
-    than on translations (``fix langevin ... omega yes``) and the pour's drag is on
-    translations only (``fix viscous``); on stiffening, LAMMPS keeps the Mindlin springs ξ
-    (the tangential forces grow with k_t, to Coulomb's limit) where `relax` rescales them to
-    keep the forces; the walls' rolling resistance is SDS
-    (`contact_coefficients`); the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is
-    compensated in its stiffness for the mean grain (exact for equal grains).
+    Both engines take the same steps (`dt_fraction` × the Rayleigh time, `pour`'s) under the
+    same drag (`_Script.law`). Differences that remain with LAMMPS 2021: its slip velocity
+    takes the grains' radii as lever arms, r_i ω_i, where this engine takes the distances
+    to the contact point, r_i − δ/2, and its wall torque r_i (of order δ/r: 1 % in the
+    pour's impacts at moduli × 1e-3, 1e-4 at rest); the walls' rolling resistance is SDS
+    (`contact_coefficients`); on stiffening, LAMMPS keeps the Mindlin springs ξ (the
+    tangential forces grow with k_t, to Coulomb's limit) where `relax` rescales them to keep
+    the forces; the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is compensated in its
+    stiffness for the mean grain (exact for equal grains).
     """
     protocol = (protocol,) if isinstance(protocol, str) else tuple(protocol)
     if protocol != ("pour",):
@@ -412,14 +420,14 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     d = 2 * float(sc.radii.mean())
     # falling grains cross a 0.1 d skin in a few steps: a 0.5 d skin while they are dilute
     s.add(f"neighbor {0.5 * d:.10g} bin")
-    c = s.law(soft, prep_restitution, 0.01 / tc, mu_w, spins=False)
+    c = s.law(soft, prep_restitution, 0.01 / tc, mu_w, dt_fraction=dt_fraction)
     h0 = float(_start_state(sc)[0][:, 2].max())
     fall = math.sqrt(2 * h0 / g)
     nfall = s.run("fall", fall, c)
     s.run("land", (land - 1) * fall, c, halt=f"v_vmax < {0.05 * math.sqrt(2 * g * h0):.6g}",
           every=max(1, nfall // 10))
     s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
-    c = s.law(soft, prep_restitution, 0.5 / tc, mu_w)
+    c = s.law(soft, prep_restitution, 0.5 / tc, mu_w, dt_fraction=dt_fraction)
     s.run("settle", settle_crossings * tc, c, halt=s.calm(1e-6, 1e-1, 0.5 / tc))
     if stiffen is not None:  # stiffened by dynamics, as `protocols.relax(exact=False)`
         s.add(f"variable grav equal {low_gravity * g:.10g}")
@@ -442,7 +450,7 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
         s.run("free", final_crossings * tc / 2, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
     # the state read back (the forces of the last step, the drag removed)
     walls = " ".join(f"f_w{k}[1] f_w{k}[2] f_w{k}[3] f_w{k}[4]" for k in range(len(sc.walls)))
-    s.add(*(["unfix drag"] if s.drag else []), *(["unfix undrag"] if s.spins_only else []),
+    s.add(*(f"unfix {fx}" for fx in s.drag or ()),
           "write_data final.data",
           "compute pl all pair/local dist fx fy fz p1 p2 p3 cutoff radius",
           "compute pr all property/local patom1 patom2 cutoff radius",

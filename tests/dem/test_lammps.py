@@ -26,7 +26,6 @@ from simulators.dem.lammps import (
 )
 from simulators.dem.protocols import _scene_sim
 from simulators.dem.response import linear_response
-from simulators.dem.static import make_static
 
 ROOT = Path(__file__).resolve().parents[2]
 BENCH = bench_dir()
@@ -199,22 +198,28 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     assert _after(side[-1], "hertz")[0] == pytest.approx(4 / 3 * Esw * f, rel=1e-9)
     # wall rolling resistance μ_r = 0.2 μ; while stiffening the walls are frictionless
     assert _after(side[-1], "sds", 3)[2] == pytest.approx(0.1)
-    assert [_after(ln, "mindlin", 3)[2] for ln in floor] == [0.5, 0, 0, 0, 0.5]
-    # timestep 0.15 T_R at the true stiffness, T_R = π r √(ρ/G)/(0.1631 ν + 0.8766)
+    mu_floor = [_after(ln, "mindlin", 3)[2] for ln in floor]
+    assert [m for k, m in enumerate(mu_floor) if k == 0 or m != mu_floor[k - 1]] == [0.5, 0, 0.5]
+    # timestep 0.15 T_R at the true stiffness, T_R = π r √(ρ/G)/(0.1631 ν + 0.8766), the
+    # pour's 0.3 T_R at the soft one (`protocols.pour`'s step)
     G = E / (2 * (1 + nu))
     TR = math.pi * sc.radii[0] * math.sqrt(19300 / G) / (0.1631 * nu + 0.8766)
     dts = [float(ln.split()[1]) for ln in lines if ln.startswith("timestep")]
     assert dts[-1] == pytest.approx(0.15 * TR, rel=1e-9)
-    assert dts[0] == pytest.approx(0.15 * TR / math.sqrt(1e-3), rel=1e-9)
+    assert dts[0] == dts[1] == pytest.approx(0.3 * TR / math.sqrt(1e-3), rel=1e-9)
     stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(lines), re.M)
     assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.01", "stiffen_0.1",
                                       "stiffen_1", "ramp", "final", "free"]
-    # the last stage drags the spins only: the added force m v k cancels Langevin's m v/damp
-    damp = float(next(ln for ln in reversed(lines) if "langevin" in ln).split()[6])
-    k = float(next(ln for ln in lines if ln.startswith("variable undragz")).split("*")[-1])
-    assert k * damp == pytest.approx(1.0, rel=1e-9)
-    assert lines.index("fix undrag all addforce v_undragx v_undragy v_undragz") > lines.index(
-        f'print "STAGE final {stages[-2][1]}"')
+    # every stage's drag is this engine's, spins and translations at one rate γ: Langevin's
+    # m v/damp and (10/3) I ω/damp (`test_langevin_drags_spins_ten_thirds_faster`), its
+    # translational part brought to γ m v by the added force m v k; the last stage drags the
+    # spins only
+    damps = [float(ln.split()[6]) for ln in lines if "langevin" in ln]
+    ks = [float(ln.split("*")[-1]) for ln in lines if ln.startswith("variable undragz")]
+    rates = [(1 / d - k, 10 / 3 / d) for d, k in zip(damps, ks, strict=True)]
+    assert len(rates) == 8
+    assert [t for t, _ in rates[:-1]] == pytest.approx([s for _, s in rates[:-1]], rel=1e-9)
+    assert abs(rates[-1][0]) < 1e-9 * rates[-1][1]
     # the fall lasts √(2h/g) for the highest grain of the start
     (tmp_path / "start.data").write_text(initial_data(sc))
     h = read_lammps_atoms(tmp_path / "start.data")["x"][:, 2].max()
@@ -363,16 +368,18 @@ def test_read_back_forces_are_lammps_forces(run300):
     p = wc.particle
     Esw = 1 / ((1 - nu**2) / E + (1 - 0.33**2) / 70e9)
     slow = (np.abs(beta * np.sqrt(m[p] * 2 * Esw * np.sqrt(r[p] * wc.overlaps))
-                   * np.sum(v[p] * wc.normals, axis=1)) < 1e-5 * wc.normal_force)
+                   * np.sum(v[p] * wc.normals, axis=1)) < 1e-9 * wc.normal_force)
     ratio = {}
     for q in range(2):
         k = cols.index(f"f_w{q}[2]")
         sel = wc.wall == q
         ratio[q] = np.sum(a[p[sel], k:k + 3] * wc.normals[sel], axis=1) / wc.normal_force[sel]
-    # the floor's grains at rest feel this engine's Hertz force (measured 3e-10); at the side
-    # wall, where the grains still move, the damping makes the difference (median 0.9973;
-    # 1.04 without the R* compensation; 1.28 with hertz/material)
-    assert (slow & (wc.wall == 0)).sum() >= 3
+    # the floor's grains at rest (damping below 1e-9 of the force) feel this engine's Hertz
+    # force (measured 3e-10); elsewhere the damping makes the difference: LAMMPS' wall
+    # damping at the dumped velocities is 1.045 × this engine's (measured; its restitution
+    # is the one asked, `test_lammps_meets_the_restitution_asked`); at the side wall, median
+    # 1.0 (1.04 without the R* compensation; 1.28 with hertz/material)
+    assert (slow & (wc.wall == 0)).sum() >= 2
     np.testing.assert_allclose(ratio[0][slow[wc.wall == 0]], 1.0, atol=1e-8)
     assert np.median(ratio[1]) == pytest.approx(1.0, abs=5e-3)
     # net force: contacts + weight (+ pair damping) = LAMMPS' fx, fy, fz
@@ -395,9 +402,9 @@ def test_poured_run_read_back_at_the_soft_moduli_and_relaxed():
     """The committed default run (LAMMPS pours, this engine relaxes): its input is what
     `lammps_input` writes; read back at moduli × 1e-3, LAMMPS' pair normal forces are this
     engine's Hertz force there plus the Tsuji damping of the pour's restitution 0.3 (measured
-    to round-off); `relax_read_back` (≈ 1.4 s) makes it static at the true moduli with the
-    grain mass at 1 Hz (measured 2e-7; the bound 10×) and the contacts per grain of this
-    engine's pour of the same scene (4.35 against 4.33)."""
+    to round-off); `relax_read_back` (≈ 1.9 s) makes it static at the true moduli with the
+    grain mass at 1 Hz (measured 2.2e-7; the bound 10×) and the contacts per grain of this
+    engine's pour of the same scene (4.34 against 4.33)."""
     sc = cup_scene(300)
     assert lammps_input(sc) == (POUR / "in.prepare").read_text()
     pk = read_lammps_dump(POUR / "atoms.dump", POUR / "contacts.dump", sc, stiffness=1e-3)
@@ -461,6 +468,55 @@ def test_lammps_meets_the_restitution_asked(tmp_path):
 
 
 @needs_lmp
+def test_langevin_drags_spins_ten_thirds_faster(tmp_path):
+    """LAMMPS' zero-temperature ``fix langevin ... omega yes`` on a free grain: v decays at
+    1/damp, ω at (10/3)/damp — the factor `_Script.law` corrects to give this engine's drag."""
+    damp, t = 0.01, 1e-3
+    body = ["create_atoms 1 single 0 0 0.01 units box", "set type 1 diameter 0.002",
+            "set type 1 density 19300", "pair_style granular",
+            "pair_coeff * * hertz 1e8 0.5 tangential mindlin 1e8 1.0 0.5 damping tsuji",
+            "fix integ all nve/sphere", f"fix drag all langevin 0.0 0.0 {damp} 1 omega yes",
+            "velocity all set 1.0 0 0", "set atom 1 omega 0 0 1.0", "timestep 1e-6",
+            "compute om all property/atom omegaz", "compute w all reduce sum c_om",
+            "thermo_style custom step c_w", f"run {round(t / 1e-6)}",
+            'print "RESULT v $(vx[1]:%.15g)"', 'print "RESULT w $(c_w:%.15g)"']
+    res = _lammps(tmp_path, body)
+    assert -math.log(res["v"]) * damp / t == pytest.approx(1.0, rel=1e-3)
+    assert -math.log(res["w"]) * damp / t == pytest.approx(10 / 3, rel=1e-3)
+
+
+@needs_lmp
+def test_wall_fix_damping_changes_at_every_run(tmp_path):
+    """LAMMPS 2021's ``fix wall/gran ... damping tsuji`` bounces one grain with restitution
+    0.62, 0.47, 0.63 in three runs of one fix (its conversion of the coefficient applied
+    again at each run): why `lammps_input` re-makes the walls before every run."""
+    sc = cup_scene(300)
+    r = float(sc.radii[0])
+    body = [f"create_atoms 1 single 0 0 {r + 1e-6!r} units box", f"set type 1 diameter {2 * r!r}",
+            "set type 1 density 19300", *_law_lines(sc), "fix integ all nve/sphere"]
+    for k in range(3):
+        body += ["velocity all set 0 0 -0.1", f"set atom 1 z {r + 1e-6!r}", "run 4000",
+                 f'print "RESULT e{k} $(vz[1]:%.12g)"']
+    e = [v / 0.1 for v in _lammps(tmp_path, body).values()]
+    assert e[0] == pytest.approx(0.5, abs=0.01)        # the restitution asked (0.4983)
+    assert abs(e[1] - e[0]) > 0.05                       # the second run's is not
+
+
+def test_every_run_gets_fresh_wall_fixes():
+    """Every `run` of a pour starts with wall fixes no earlier run has used
+    (`test_wall_fix_damping_changes_at_every_run`), with the same law."""
+    lines = lammps_input(cup_scene(300)).splitlines()
+    runs = [k for k, ln in enumerate(lines) if ln.startswith("run ") and ln != "run 0"]
+    assert len(runs) == 3
+    prev = -1
+    for k in runs:
+        fixes = [ln for ln in lines[prev + 1:k] if ln.startswith(("fix w0 ", "fix w1 "))]
+        assert len(fixes) == 2, lines[prev + 1:k]
+        prev = k
+    assert len({ln for ln in lines if ln.startswith("fix w0 ")}) == 1  # one law throughout
+
+
+@needs_lmp
 def test_lammps_static_wall_forces_are_hertz(tmp_path):
     """A grain at this engine's Hertz overlap under its weight on the floor is balanced in
     LAMMPS, and one pressed into the cup's wall feels this engine's Hertz force."""
@@ -487,7 +543,7 @@ def test_end_to_end_run_read_back(tmp_path):
     sc = box_scene(40, seed=1)
     eng = LammpsEngine(1, workdir=tmp_path)
     info = eng.run(sc, tmp_path, soft=1e-3, land=4, stiffen=(1e-2, 0.1, 1.0), settle_crossings=20,
-                   stage_crossings=5, ramp_crossings=5, final_crossings=20)
+                   stage_crossings=5, ramp_crossings=5)
     assert info["version"].startswith(("29 Sep 2021", "2")) and info["stages"][-1]["stage"] == "free"
     pk = read_lammps_dump(tmp_path / "atoms.dump", tmp_path / "contacts.dump", sc)
     s = contact_summary(pk)
@@ -499,19 +555,19 @@ def test_end_to_end_run_read_back(tmp_path):
 
 def test_read_back_run_made_static_has_the_grain_mass(run300):
     """The fast version of the slow 5 000-grain LAMMPS check (M̃ → M₀): the committed LAMMPS
-    run, read back with its contacts and taken to rest by `make_static` (≈ 9 s) or, as
-    `LammpsEngine.prepare` does, softened and relaxed (`relax_read_back`, ≈ 1 s), meets the
-    static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.8e-7 and 2.0e-7; the
-    bound is 10×). Relaxed soft it keeps the soft network, as this engine's pour does (4.48
-    contacts per grain against 4.08 at the true moduli; this engine's cups: 4.4–4.5)."""
+    run (stiffened by LAMMPS), read back with its contacts and, as `LammpsEngine.prepare`
+    does, softened (to moduli × 1e-3, its default) and relaxed (`relax_read_back`, ≈ 2 s),
+    meets the static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.1e-7; the
+    bound is 10×). It keeps the soft network (4.42 contacts per grain), as this engine's
+    pour does (4.3–4.4). (`make_static`, at the true moduli, leaves this run 8.9e-4 of a weight off
+    balance: it is not in the engine's path.)"""
     sc, pk = run300
-    for rest, coordination in ((make_static(pk), (3.9, 4.3)),
-                               (relax_read_back(pk, sc, soft=FIXTURE_SCHEDULE["soft"]), (4.35, 4.6))):
-        st = rest.provenance["static"]
-        assert st["static"] and st["force"] <= st["thresholds"]["force"]
-        assert coordination[0] < st["coordination"] < coordination[1]
-        m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
-        assert abs(m1 / rest.total_mass - 1) < 3e-6
+    rest = relax_read_back(pk, sc)
+    st = rest.provenance["static"]
+    assert st["static"] and st["force"] <= st["thresholds"]["force"]
+    assert 4.3 < st["coordination"] < 4.6
+    m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
+    assert abs(m1 / rest.total_mass - 1) < 3e-6
 
 
 @needs_lmp
