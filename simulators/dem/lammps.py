@@ -258,7 +258,6 @@ class _Script:
         self.wall_fixes = []  # their commands
         self.walls_ran = False  # whether a run has used them
         self.drag = None  # the fixes of the installed drag
-        self.mass = float(np.mean(scene.grain_mass))
         self.ke_scale = float(np.sum(scene.grain_mass) * 9.81 * 2 * scene.radii.mean())
 
     def add(self, *lines):
@@ -268,8 +267,8 @@ class _Script:
             dt_fraction=C.DT_FRACTION):
         """Contact law at stiffness `scale`, restitution, drag rate (1/s), wall friction and
         step (`dt_fraction` × the Rayleigh time). Pairs keep their Mindlin history; the walls
-        are re-made (springs from zero) only when their stiffness or friction changes, and
-        keep their restitution otherwise. The drag is this engine's global damping
+        are re-made (springs from zero) when their stiffness or friction changes and before
+        every run that follows another (`run`). The drag is this engine's global damping
         (`Simulation.global_damping`): F = −γ m v and T = −γ I ω at the rate γ = `drag`
         (`spins_only`: T alone)."""
         sc = self.scene
@@ -370,10 +369,11 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
     `final_crossings` and half that. The state read back is then taken to the static
-    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks: with
-    ``stiffen=(1e-2, 0.1, 1.0)`` 277 k LAMMPS steps in 37 min, packing fraction 0.5767, f_g
-    1 953.7 Hz; by default 80 k steps in 3 min 35 s, 0.5764, 1 957.8 Hz; this engine's own
-    fillings 0.5745 and 1 946.8 ± 1.1 Hz (LAMMPS' pour is denser: README).
+    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks, by
+    default: 40 k steps in 3 min 47 s, packing fraction 0.5764, f_g 1 976.5 Hz; this
+    engine's own fillings 0.5745 and 1 946.8 ± 1.1 Hz (README: the two engines compared
+    step by step). The earlier input (LAMMPS' drag and step, walls not re-made): 80 k steps
+    in 3 min 35 s, 0.5764, 1 957.8 Hz.
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
