@@ -559,15 +559,15 @@ def test_read_back_run_made_static_has_the_grain_mass(run300):
     does, softened (to moduli × 1e-3, its default) and relaxed (`relax_read_back`, ≈ 2 s),
     meets the static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.1e-7; the
     bound is 10×). It keeps the soft network (4.42 contacts per grain), as this engine's
-    pour does (4.3–4.4). (`make_static`, at the true moduli, leaves this run 8.9e-4 of a weight off
-    balance: it is not in the engine's path.)"""
+    pour does (4.3–4.4). (`make_static`, at the true moduli, leaves this run 8.9e-4 of a
+    weight off balance: it is not in the engine's path.)"""
     sc, pk = run300
     rest = relax_read_back(pk, sc)
     st = rest.provenance["static"]
     assert st["static"] and st["force"] <= st["thresholds"]["force"]
     assert 4.3 < st["coordination"] < 4.6
     m1 = linear_response(rest).direct([2 * np.pi * 1.0])["total"][0]
-    assert abs(m1 / rest.total_mass - 1) < 3e-6
+    assert abs(m1 / rest.total_mass - 1) < 2e-6
 
 
 @needs_lmp
