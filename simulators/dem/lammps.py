@@ -383,8 +383,8 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     Both engines take the same steps (`dt_fraction` × the Rayleigh time, `pour`'s) under the
     same drag (`_Script.law`). Differences that remain with LAMMPS 2021: its slip velocity
     takes the grains' radii as lever arms, r_i ω_i, where this engine takes the distances
-    to the contact point, r_i − δ/2, and its wall torque r_i (of order δ/r: 1 % in the
-    pour's impacts at moduli × 1e-3, 1e-4 at rest); the walls' rolling resistance is SDS
+    to the contact point, r_i − δ/2, and its wall torque r_i (of order δ/r: up to 4 % in a
+    1 m/s impact at moduli × 1e-3, 2e-5 at rest); the walls' rolling resistance is SDS
     (`contact_coefficients`); on stiffening, LAMMPS keeps the Mindlin springs ξ (the
     tangential forces grow with k_t, to Coulomb's limit) where `relax` rescales them to keep
     the forces; the cup wall's R* = 2Rr/(2R − r) in ``zcylinder`` is compensated in its
