@@ -257,7 +257,7 @@ class _Script:
         self.walls = None  # (stiffness, friction) of the installed wall fixes
         self.wall_fixes = []  # their commands
         self.walls_ran = False  # whether a run has used them
-        self.drag = None  # the fixes of the installed drag
+        self.drag = False  # whether the drag fixes (drag, undrag) are installed
         self.ke_scale = float(np.sum(scene.grain_mass) * 9.81 * 2 * scene.radii.mean())
 
     def add(self, *lines):
@@ -283,9 +283,7 @@ class _Script:
         self.add(f"timestep {c['dt']:.10g}", pair + " damping tsuji")
         murw = sc.wall_material.get("rolling_friction", 0.0) if wall_friction > 0 else 0.0
         if self.walls != (scale, wall_friction):
-            if self.walls is not None:
-                self.add(*(f"unfix w{k}" for k in range(len(sc.walls))))
-            self.wall_fixes = []
+            fixes = []
             for k, w in enumerate(sc.walls):
                 # LAMMPS' zcylinder takes R* = 2Rr/(2R − r) (a wall of radius −2R) where this
                 # engine takes R* = r: its stiffnesses × √(1 − r/2R) give this engine's forces
@@ -295,15 +293,14 @@ class _Script:
                        f"{f * c['kt_wall']:.10g} {gt} {wall_friction:.10g}")
                 if murw > 0:
                     law += f" rolling sds {c['kr_wall']:.10g} {c['gr_wall']:.10g} {murw:.10g}"
-                self.wall_fixes.append(
+                fixes.append(
                     f"fix w{k} all wall/gran {law} damping tsuji {_wall_shape(w)} contacts")
-            self.add(*self.wall_fixes)
+            self._install_walls(fixes)
             self.walls = (scale, wall_friction)
-            self.walls_ran = False
         if self.drag:
-            self.add(*(f"unfix {fx}" for fx in self.drag))
-        self.drag = None
-        if not drag > 0:
+            self.add("unfix drag", "unfix undrag")
+        self.drag = drag > 0
+        if not self.drag:
             return c
         # LAMMPS' Langevin drags the spins 10/3 times faster than the translations (``omega
         # yes``, measured): set to drag the spins at γ (damp 10/(3γ)), its translational drag
@@ -315,8 +312,13 @@ class _Script:
                  f"variable undragy atom mass*vy*{extra:.10g}",
                  f"variable undragz atom mass*vz*{extra:.10g}",
                  "fix undrag all addforce v_undragx v_undragy v_undragz")
-        self.drag = ("drag", "undrag")
         return c
+
+    def _install_walls(self, fixes):
+        """The wall fixes `fixes` in place of the installed ones, not yet used by a run."""
+        self.add(*(f"unfix w{k}" for k in range(len(self.wall_fixes))), *fixes)
+        self.wall_fixes = fixes
+        self.walls_ran = False
 
     def calm(self, ke, force, drag):
         """The halt condition of a settle: kinetic energy below `ke` × Σ m g d and, as this
@@ -335,7 +337,7 @@ class _Script:
         run has used are re-made before the next (their Mindlin springs from zero)."""
         n = max(1, int(math.ceil(seconds / c["dt"])))
         if self.walls_ran:
-            self.add(*(f"unfix w{k}" for k in range(len(self.wall_fixes))), *self.wall_fixes)
+            self._install_walls(self.wall_fixes)
         self.walls_ran = True
         self.add(f'print "STAGE {label} {n}"')
         if halt:
@@ -347,9 +349,10 @@ class _Script:
 
 
 def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, settle_crossings=20,
-                 dt_fraction=P.POUR_DT_FRACTION, land=4.0, stiffen=None, low_gravity=0.05, stage_crossings=25,
-                 ramp_crossings=10, final_crossings=40, ramp_drag=3.0, settle_drag=0.5, spin_drag=1.0,
-                 settle_ke=C.SETTLE_KE, settle_force=C.SETTLE_FORCE, thermo_every=2000):
+                 dt_fraction=P.POUR_DT_FRACTION, land=4.0, stiffen=None, low_gravity=0.05,
+                 stage_crossings=25, ramp_crossings=10, final_crossings=40, ramp_drag=3.0,
+                 settle_drag=0.5, spin_drag=1.0, settle_ke=C.SETTLE_KE,
+                 settle_force=C.SETTLE_FORCE, thermo_every=2000):
     """The LAMMPS input (text) preparing `scene` by `protocol`, stage by stage as this
     engine's `protocols.pour` (parameters of the same names, the same defaults): a fall and a
     landing run (`land` free-fall times in all) at stiffness `soft` and restitution
@@ -450,7 +453,7 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
         s.run("free", final_crossings * tc / 2, c, halt=s.calm(settle_ke, settle_force, settle_drag / tc))
     # the state read back (the forces of the last step, the drag removed)
     walls = " ".join(f"f_w{k}[1] f_w{k}[2] f_w{k}[3] f_w{k}[4]" for k in range(len(sc.walls)))
-    s.add(*(f"unfix {fx}" for fx in s.drag or ()),
+    s.add(*(["unfix drag", "unfix undrag"] if s.drag else []),
           "write_data final.data",
           "compute pl all pair/local dist fx fy fz p1 p2 p3 cutoff radius",
           "compute pr all property/local patom1 patom2 cutoff radius",
