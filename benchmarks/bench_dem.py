@@ -18,7 +18,9 @@ step rate of another version in the same run.
 With ``--prep``, the time (wall and CPU) to prepare the default cup scene from scratch by
 ``pour`` with this tree, and with ``--prep-old COMMIT`` beside it the same call of the tree at
 that commit (a ``git worktree`` in a temporary directory, run in a subprocess, then removed),
-with the static numbers of each packing (`simulators.dem.static.static_report`); with
+with the static numbers of each packing (`simulators.dem.static.static_report`): the trees
+one after the other, each with the machine to itself, or with ``--prep-together`` at once (the
+faster one repeated while the slower runs, so both share the machine all along); with
 ``--prep-threads 2`` this tree's engine on two threads (the trees then one after the other).
 
 Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
@@ -26,7 +28,8 @@ Fixtures: ``$SHAKER_DAQ_BENCH`` (the directory of the LAMMPS packings) or
 reason when they are missing.
 
 Run: ``python benchmarks/bench_dem.py [--quick] [--ranks 1 2] [--old main] [--prep [--prep-old 88690c9]]``
-(the issue-12 figures in one run: ``--sizes 5k --quick --prep --prep-old 88690c9``)
+(the issue-12 figures in one run: ``--sizes 5k --quick --prep --prep-old 88690c9``; with
+``--prep-together`` the trees share the machine, see `prep_cups`)
 (LAMMPS: ``apt-get install -y lammps``; ``lmp`` must be on PATH, else only ours is timed).
 """
 
@@ -159,14 +162,21 @@ print(json.dumps(out, default=float))
 """
 
 
-def prep_cups(n, sources, save=None, threads=1):
-    """Prepare the default cup of `n` grains by pour with each tree of `sources`, side by side
-    (concurrent subprocesses, so both see the same machine; each compiles its numba kernels
-    first on an 80-grain cup, not timed); returns per tree the wall and CPU times, steps,
-    diagnostics and the static report of its packing. `save` keeps the first tree's packing.
-    With `threads` > 1 the first tree (this one) runs its engine on that many threads
-    (``SHAKER_DAQ_DEM_THREADS``), and the trees run one after the other, each with the
-    machine to itself."""
+def prep_cups(n, sources, save=None, threads=1, together=False):
+    """Prepare the default cup of `n` grains by pour with each tree of `sources` (each
+    compiles its numba kernels first on an 80-grain cup, not timed); returns per tree the wall
+    and CPU times, steps, diagnostics and the static report of its packing. `save` keeps the
+    first tree's packing. With `threads` > 1 the first tree (this one) runs its engine on that
+    many threads (``SHAKER_DAQ_DEM_THREADS``).
+
+    By default the trees run one after the other, each with the machine to itself.
+    `together` (one thread each) runs them at once, and a tree that finishes while another's
+    first preparation still runs starts again, so that every timed preparation shared the
+    machine all along (a repeat still running when the last first one ends is stopped and not
+    counted); each tree's times are the median of its finished runs. Timing the two once each
+    at once instead lets the faster tree share the machine over all of its run and the slower
+    over part of its own: on the 2-core machine, 5 000 grains against 88690c9, that gave
+    65.9 s / 311.8 s = 4.73×, one after the other 54.1 s / 271.9 s = 5.03×."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
 
@@ -181,23 +191,44 @@ def prep_cups(n, sources, save=None, threads=1):
             warm = [sys.executable, "-c", PREP_SCRIPT, "80", str(Path(tmp) / f"warm{k}.h5")]
             subprocess.run(warm, cwd=src, env=env(k, src), check=True, capture_output=True)
 
-        def start(k, src):
+        def start(k, rep=0):
             return subprocess.Popen(
-                [sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / f"pk{k}.h5")],
-                cwd=src, env=env(k, src), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                text=True)
+                [sys.executable, "-c", PREP_SCRIPT, str(n), str(Path(tmp) / f"pk{k}_{rep}.h5")],
+                cwd=sources[k], env=env(k, sources[k]), stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE, text=True)
 
-        if threads > 1:      # one after the other
-            done = [(p, p.communicate()) for p in (start(k, src) for k, src in enumerate(sources))]
-        else:                # side by side
-            procs = [start(k, src) for k, src in enumerate(sources)]
-            done = [(p, p.communicate()) for p in procs]
-        out = []
-        for k, (proc, (stdout, stderr)) in enumerate(done):
+        def result(k, proc, stdout, stderr):
             if proc.returncode:
                 raise RuntimeError(f"preparation with {sources[k]} failed:\n{stderr[-2000:]}")
-            res = json.loads(stdout.strip().splitlines()[-1])
-            pk = Packing.load(Path(tmp) / f"pk{k}.h5")
+            return json.loads(stdout.strip().splitlines()[-1])
+
+        runs = {k: [] for k in range(len(sources))}
+        if together and threads == 1:
+            procs = {k: start(k) for k in runs}
+            first = set(runs)                   # trees whose first preparation still runs
+            while first:
+                time.sleep(0.2)
+                for k, proc in list(procs.items()):
+                    if proc.poll() is None:
+                        continue
+                    runs[k].append(result(k, proc, *proc.communicate()))
+                    first.discard(k)
+                    procs[k] = start(k, len(runs[k])) if first else None
+                    procs = {q: p for q, p in procs.items() if p is not None}
+            for proc in procs.values():          # repeats begun while the last first run ended
+                proc.kill()
+                proc.communicate()
+        else:
+            for k in runs:
+                proc = start(k)
+                runs[k].append(result(k, proc, *proc.communicate()))
+        out = []
+        for k, rk in runs.items():
+            res = dict(rk[0])
+            res["runs"] = len(rk)
+            res["wall"] = float(np.median([r["wall"] for r in rk]))
+            res["cpu"] = float(np.median([r["cpu"] for r in rk]))
+            pk = Packing.load(Path(tmp) / f"pk{k}_0.h5")
             if save and k == 0:
                 pk.save(save)
             res["static"] = static_report(pk)
@@ -274,7 +305,7 @@ def compare_engines(args, nsteps, old_src):
 
 def print_prep(label, res):
     st = res["static"]
-    print(f"{label:>10s} {res['wall']:8.1f} {res['cpu']:8.1f} {res['steps']:9d} "
+    print(f"{label:>10s} {res['runs']:4d} {res['wall']:8.1f} {res['cpu']:8.1f} {res['steps']:9d} "
           f"{st['force']:9.2e} {st['torque']:9.2e} "
           f"{(format(st['kinetic'], '9.2e') if res['velocities'] else '-'):>9s} "
           f"{st['lonely_fraction']:8.1e} {str(st['static']):>6s}")
@@ -290,8 +321,10 @@ def main(argv=None):
     ap.add_argument("--prep-old", default=None, metavar="COMMIT",
                     help="time the same preparation with the tree at COMMIT beside it")
     ap.add_argument("--prep-threads", type=int, default=1,
-                    help="this tree's engine threads for --prep (> 1: the trees one after the "
-                         "other, each with the machine to itself)")
+                    help="this tree's engine threads for --prep")
+    ap.add_argument("--prep-together", action="store_true",
+                    help="run the --prep trees at once (one thread each, the faster repeated "
+                         "while the slower runs) instead of one after the other")
     ap.add_argument("--prep-save", default=None, metavar="PATH",
                     help="keep this tree's prepared cup as an HDF5 packing")
     ap.add_argument("--old", default=None, metavar="COMMIT",
@@ -316,13 +349,16 @@ def main(argv=None):
     with old_tree(args.old if args.sizes else None) as old_src:
         rows = compare_engines(args, nsteps, old_src)
     if args.prep:
-        print(f"# default cup scene, {args.prep_n} grains, pour, from scratch (load {load()}); "
-              f"static numbers of each packing (static_report; '-' = no velocities stored)")
-        print(f"{'tree':>10s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
+        how = ("at once, the faster repeated (median of runs)" if args.prep_together
+               and args.prep_threads == 1 else "one after the other")
+        print(f"# default cup scene, {args.prep_n} grains, pour, from scratch, the trees {how} "
+              f"(load {load()}); static numbers of each first packing (static_report; '-' = no "
+              f"velocities stored)")
+        print(f"{'tree':>10s} {'runs':>4s} {'wall/s':>8s} {'CPU/s':>8s} {'steps':>9s} {'force':>9s} "
               f"{'torque':>9s} {'kinetic':>9s} {'lonely':>8s} {'static':>6s}")
         with old_tree(args.prep_old) as src:
             res = prep_cups(args.prep_n, [ROOT] + ([src] if src else []), save=args.prep_save,
-                            threads=args.prep_threads)
+                            threads=args.prep_threads, together=args.prep_together)
         new = res[0]
         print_prep("this" if args.prep_threads == 1 else f"this x{args.prep_threads}", new)
         if args.prep_old:

@@ -268,9 +268,9 @@ class _Script:
         """Contact law at stiffness `scale`, restitution, drag rate (1/s), wall friction and
         step (`dt_fraction` × the Rayleigh time). Pairs keep their Mindlin history; the walls
         are re-made (springs from zero) when their stiffness or friction changes and before
-        every run that follows another (`run`). The drag is this engine's global damping
-        (`Simulation.global_damping`): F = −γ m v and T = −γ I ω at the rate γ = `drag`
-        (`spins_only`: T alone)."""
+        every run with a setup that follows another (`run`). The drag is this engine's
+        global damping (`Simulation.global_damping`): F = −γ m v and T = −γ I ω at the rate
+        γ = `drag` (`spins_only`: T alone)."""
         sc = self.scene
         c = contact_coefficients(sc, scale, dt_fraction)
         e = lammps_restitution(restitution)
@@ -314,6 +314,43 @@ class _Script:
                  "fix undrag all addforce v_undragx v_undragy v_undragz")
         return c
 
+    def pour(self, soft, restitution, drags, wall_friction, dt_fraction, fall, land, vland,
+             settle_time):
+        """`protocols.pour` in two runs and one set of fixes: the fall and landing at the drag
+        rate ``drags[0]`` for at most `land` × the `fall` time's steps, stopped at the first
+        multiple of a tenth of them after the fall at which no grain moves faster than `vland`
+        (m/s); then the settle at ``drags[1]`` for at most `settle_time`, stopped by
+        `calm`. The settle runs without setup (``run N pre no``), so the walls keep their
+        Mindlin springs and their damping, as in this engine (`run`); the drags of the two
+        runs act on dynamic groups that the stage variable fills."""
+        c = self.law(soft, restitution, 0.0, wall_friction, dt_fraction=dt_fraction)
+        dt = c["dt"]
+        nfall = max(1, int(math.ceil(fall / dt)))
+        every = max(1, nfall // 10)
+        n1 = max(1, int(math.ceil(land * nfall)))
+        n2 = max(1, int(math.ceil(settle_time / dt)))
+        ks = [0.3 * g for g in drags]   # Langevin drags the spins at 10/3 k (`law`)
+        self.add("variable stage equal 0")
+        for k, kk in enumerate(ks):
+            self.add(f"variable in{k} atom v_stage=={k}", f"group g{k} dynamic all var in{k}",
+                     f"fix drag{k} g{k} langevin 0.0 0.0 {1.0 / kk:.10g} 1 omega yes")
+        extra = "+".join(f"(v_stage=={k})*({kk - g:.10g})"
+                         for k, (kk, g) in enumerate(zip(ks, drags, strict=True)))
+        self.add(f"variable undrag equal {extra}",
+                 "variable undragx atom mass*vx*v_undrag",
+                 "variable undragy atom mass*vy*v_undrag",
+                 "variable undragz atom mass*vz*v_undrag",
+                 "fix undrag all addforce v_undragx v_undragy v_undragz")
+        calm = self.calm(1e-6, 1e-1, drags[1]).split()[0]
+        self.add(f"variable landed equal (step>={nfall})*(v_vmax<{vland:.6g})",
+                 f"variable stop equal (v_stage==0)*v_landed+(v_stage==1)*{calm}",
+                 f"fix halt all halt {every} v_stop > 0.5 error continue")
+        self.walls_ran = True
+        self.add(f'print "STAGE fall {n1}"', f"run {n1}",
+                 "variable stage equal 1", f'print "STAGE settle {n2}"', f"run {n2} pre no",
+                 "unfix halt", "unfix drag0", "unfix drag1", "unfix undrag")
+        return c
+
     def _install_walls(self, fixes):
         """The wall fixes `fixes` in place of the installed ones, not yet used by a run."""
         self.add(*(f"unfix w{k}" for k in range(len(self.wall_fixes))), *fixes)
@@ -332,9 +369,11 @@ class _Script:
     def run(self, label, seconds, c, halt=None, every=None):
         """Run for `seconds` (s), stopped early when `halt` (a LAMMPS condition) holds.
 
-        LAMMPS 2021's ``fix wall/gran`` converts its tsuji coefficient again at every ``run``
-        (one fix bouncing a grain in three runs: restitution 0.62, 0.47, 0.63); walls that a
-        run has used are re-made before the next (their Mindlin springs from zero)."""
+        LAMMPS 2021's ``fix wall/gran`` changes its damping at every run's setup (one fix
+        bouncing a grain in three runs: restitution 0.4983, 0.5995, 0.4911 for 0.5 asked;
+        the same in each without setup, ``run N pre no``); walls that a run has used are
+        re-made before the next (their Mindlin springs from zero). The pour avoids both
+        (`pour`)."""
         n = max(1, int(math.ceil(seconds / c["dt"])))
         if self.walls_ran:
             self._install_walls(self.wall_fixes)
@@ -421,17 +460,12 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     # pour (protocols.pour)
     tc = crossing_time(sc, soft)
     d = 2 * float(sc.radii.mean())
-    # falling grains cross a 0.1 d skin in a few steps: a 0.5 d skin while they are dilute
+    # falling grains cross a 0.1 d skin in a few steps: a 0.5 d skin (kept in the settle,
+    # which runs without setup)
     s.add(f"neighbor {0.5 * d:.10g} bin")
-    c = s.law(soft, prep_restitution, 0.01 / tc, mu_w, dt_fraction=dt_fraction)
     h0 = float(_start_state(sc)[0][:, 2].max())
-    fall = math.sqrt(2 * h0 / g)
-    nfall = s.run("fall", fall, c)
-    s.run("land", (land - 1) * fall, c, halt=f"v_vmax < {0.05 * math.sqrt(2 * g * h0):.6g}",
-          every=max(1, nfall // 10))
-    s.add(f"neighbor {C.SKIN_DIAMETERS * d:.10g} bin")
-    c = s.law(soft, prep_restitution, 0.5 / tc, mu_w, dt_fraction=dt_fraction)
-    s.run("settle", settle_crossings * tc, c, halt=s.calm(1e-6, 1e-1, 0.5 / tc))
+    s.pour(soft, prep_restitution, (0.01 / tc, 0.5 / tc), mu_w, dt_fraction, math.sqrt(2 * h0 / g),
+           land, 0.05 * math.sqrt(2 * g * h0), settle_crossings * tc)
     if stiffen is not None:  # stiffened by dynamics, as `protocols.relax(exact=False)`
         s.add(f"variable grav equal {low_gravity * g:.10g}")
         for k in stiffen:

@@ -17,6 +17,7 @@ from simulators.dem.config import bench_dir
 from simulators.dem.lammps import (
     LammpsEngine,
     contact_summary,
+    crossing_time,
     initial_data,
     lammps_input,
     lammps_restitution,
@@ -163,7 +164,7 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     # by default LAMMPS pours and settles at the soft moduli, and this engine's relax follows
     plain = lammps_input(sc).splitlines()
     stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(plain), re.M)
-    assert [s for s, _ in stages] == ["fall", "land", "settle"]
+    assert [s for s, _ in stages] == ["fall", "settle"]
     assert all(_after(ln, "hertz")[0] == pytest.approx(4 / 3 * 411e9 / (2 * (1 - 0.28**2)) * 1e-3,
                                                        rel=1e-9)
                for ln in plain if ln.startswith("pair_coeff"))
@@ -206,24 +207,34 @@ def test_input_writes_this_engines_contact_law(tmp_path):
     TR = math.pi * sc.radii[0] * math.sqrt(19300 / G) / (0.1631 * nu + 0.8766)
     dts = [float(ln.split()[1]) for ln in lines if ln.startswith("timestep")]
     assert dts[-1] == pytest.approx(0.15 * TR, rel=1e-9)
-    assert dts[0] == dts[1] == pytest.approx(0.3 * TR / math.sqrt(1e-3), rel=1e-9)
+    assert dts[0] == pytest.approx(0.3 * TR / math.sqrt(1e-3), rel=1e-9)  # one for both stages
     stages = re.findall(r'^print "STAGE (\S+) (\d+)"', "\n".join(lines), re.M)
-    assert [s for s, _ in stages] == ["fall", "land", "settle", "stiffen_0.01", "stiffen_0.1",
+    assert [s for s, _ in stages] == ["fall", "settle", "stiffen_0.01", "stiffen_0.1",
                                       "stiffen_1", "ramp", "final", "free"]
     # every stage's drag is this engine's, spins and translations at one rate γ: Langevin's
     # m v/damp and (10/3) I ω/damp (`test_langevin_drags_spins_ten_thirds_faster`), its
     # translational part brought to γ m v by the added force m v k; the last stage drags the
-    # spins only
+    # spins only. The pour's two stages: one Langevin each on a group that the stage variable
+    # fills, the added force's k from that variable
     damps = [float(ln.split()[6]) for ln in lines if "langevin" in ln]
-    ks = [float(ln.split("*")[-1]) for ln in lines if ln.startswith("variable undragz")]
+    undrag = next(ln for ln in lines if ln.startswith("variable undrag equal"))
+    ks = [float(k) for k in re.findall(r"\(v_stage==\d\)\*\((\S+?)\)", undrag)]
+    ks += [float(ln.split("*")[-1]) for ln in lines
+           if ln.startswith("variable undragz") and "v_undrag" not in ln]
     rates = [(1 / d - k, 10 / 3 / d) for d, k in zip(damps, ks, strict=True)]
     assert len(rates) == 8
+    tc0 = crossing_time(sc, 1e-3)
+    assert [s for _, s in rates[:2]] == pytest.approx([0.01 / tc0, 0.5 / tc0], rel=1e-9)
     assert [t for t, _ in rates[:-1]] == pytest.approx([s for _, s in rates[:-1]], rel=1e-9)
     assert abs(rates[-1][0]) < 1e-9 * rates[-1][1]
-    # the fall lasts √(2h/g) for the highest grain of the start
+    # the fall lasts √(2h/g) for the highest grain of the start: the fall-and-landing run 4
+    # of its steps at most, the landing checked after it, every tenth of it (`pour`)
     (tmp_path / "start.data").write_text(initial_data(sc))
     h = read_lammps_atoms(tmp_path / "start.data")["x"][:, 2].max()
-    assert int(stages[0][1]) == math.ceil(math.sqrt(2 * h / 9.81) / dts[0])
+    nfall = math.ceil(math.sqrt(2 * h / 9.81) / dts[0])
+    assert int(stages[0][1]) == 4 * nfall
+    assert f"variable landed equal (step>={nfall})*" in "\n".join(lines)
+    assert f"fix halt all halt {nfall // 10} v_stop > 0.5 error continue" in lines
     assert "variable grav equal ramp(0.4905,9.81)" in lines
     assert lines[-1] == "run 0" and "write_data final.data" in lines
 
@@ -488,8 +499,9 @@ def test_langevin_drags_spins_ten_thirds_faster(tmp_path):
 @needs_lmp
 def test_wall_fix_damping_changes_at_every_run(tmp_path):
     """LAMMPS 2021's ``fix wall/gran ... damping tsuji`` bounces one grain with restitution
-    0.62, 0.47, 0.63 in three runs of one fix (its conversion of the coefficient applied
-    again at each run): why `lammps_input` re-makes the walls before every run."""
+    0.4983, 0.5995, 0.4911 in three runs of one fix (asked 0.5, `lammps_restitution`; 0.62,
+    0.47, 0.63 when given 0.5 itself): why `lammps_input` re-makes the walls before every
+    run."""
     sc = cup_scene(300)
     r = float(sc.radii[0])
     body = [f"create_atoms 1 single 0 0 {r + 1e-6!r} units box", f"set type 1 diameter {2 * r!r}",
@@ -499,21 +511,44 @@ def test_wall_fix_damping_changes_at_every_run(tmp_path):
                  f'print "RESULT e{k} $(vz[1]:%.12g)"']
     e = [v / 0.1 for v in _lammps(tmp_path, body).values()]
     assert e[0] == pytest.approx(0.5, abs=0.01)        # the restitution asked (0.4983)
-    assert abs(e[1] - e[0]) > 0.05                       # the second run's is not
+    assert abs(e[1] - e[0]) > 0.05                       # the second run's is not (0.5995)
 
 
-def test_every_run_gets_fresh_wall_fixes():
-    """Every `run` of a pour starts with wall fixes no earlier run has used
-    (`test_wall_fix_damping_changes_at_every_run`), with the same law."""
-    lines = lammps_input(cup_scene(300)).splitlines()
-    runs = [k for k, ln in enumerate(lines) if ln.startswith("run ") and ln != "run 0"]
-    assert len(runs) == 3
-    prev = -1
-    for k in runs:
-        fixes = [ln for ln in lines[prev + 1:k] if ln.startswith(("fix w0 ", "fix w1 "))]
-        assert len(fixes) == 2, lines[prev + 1:k]
-        prev = k
-    assert len({ln for ln in lines if ln.startswith("fix w0 ")}) == 1  # one law throughout
+@needs_lmp
+def test_wall_fix_damping_is_kept_by_runs_without_setup(tmp_path):
+    """The change of `test_wall_fix_damping_changes_at_every_run` comes from the run's setup:
+    with ``run N pre no`` (no setup) the same fix bounces the grain alike in every run."""
+    sc = cup_scene(300)
+    r = float(sc.radii[0])
+    body = [f"create_atoms 1 single 0 0 {r + 1e-6!r} units box", f"set type 1 diameter {2 * r!r}",
+            "set type 1 density 19300", *_law_lines(sc), "fix integ all nve/sphere"]
+    for k in range(3):
+        body += ["velocity all set 0 0 -0.1", f"set atom 1 z {r + 1e-6!r}",
+                 "run 4000" + (" pre no" if k else ""), f'print "RESULT e{k} $(vz[1]:%.12g)"']
+    e = [v / 0.1 for v in _lammps(tmp_path, body).values()]
+    assert e[0] == pytest.approx(0.5, abs=0.01)
+    assert e[1] == pytest.approx(e[0], rel=1e-9) and e[2] == pytest.approx(e[0], rel=1e-9)
+
+
+def test_no_wall_fix_runs_a_second_setup():
+    """Every `run` with a setup starts with wall fixes no earlier run has used
+    (`test_wall_fix_damping_changes_at_every_run`); the pour's settle runs without one
+    (``pre no``: its walls keep their springs and damping, as this engine's do), after no
+    command that a setup would have to take in. With `stiffen`, every later stage as well."""
+    for kw in ({}, {"stiffen": STIFFEN}):
+        lines = lammps_input(cup_scene(300), **kw).splitlines()
+        runs = [k for k, ln in enumerate(lines) if ln.startswith("run ") and ln != "run 0"]
+        assert lines[runs[1]].endswith(" pre no")
+        assert all(ln.startswith(("variable stage ", "print ")) for ln in lines[runs[0] + 1:runs[1]])
+        prev = -1
+        for k in runs:
+            if not lines[k].endswith(" pre no"):
+                fixes = [ln for ln in lines[prev + 1:k] if ln.startswith(("fix w0 ", "fix w1 "))]
+                assert len(fixes) == 2, lines[prev + 1:k]
+            prev = k
+        assert sum(ln.endswith(" pre no") for ln in lines) == 1
+    plain = lammps_input(cup_scene(300)).splitlines()
+    assert len({ln for ln in plain if ln.startswith("fix w0 ")}) == 1  # one law throughout
 
 
 @needs_lmp
