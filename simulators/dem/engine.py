@@ -551,14 +551,24 @@ class Simulation:
 
     # ------------------------------------------------------------------ hand-off
     @classmethod
-    def from_packing(cls, packing, **kwargs):
-        """Restart from a static `Packing` (positions, walls, Mindlin springs carried over)."""
+    def from_packing(cls, packing, *, motion=False, **kwargs):
+        """Restart from a static `Packing` (positions, walls, Mindlin springs carried over);
+        `motion`: with its velocities and spins as well, where it has them (a state handed
+        over mid-run, `lammps.relax_read_back`), else at rest. This engine's steps leave the
+        velocities half a step behind the positions (``provenance["velocity_lag_steps"]``,
+        `to_packing`): such a state continues with a whole kick, one at the positions' time
+        (LAMMPS') with the half kick of a start."""
         walls = packing.geometry.get("walls")
         if walls is None:
             raise ValueError("`packing.geometry` has no 'walls' to restart from")
         mat = dict(packing.material)
+        if motion:
+            kwargs.setdefault("velocities", packing.velocities)
+            kwargs.setdefault("angular_velocities", packing.angular_velocities)
         sim = cls(packing.positions, packing.radii, mat, dict(packing.wall_material), walls,
                   gravity=packing.gravity, **kwargs)
+        if motion and packing.velocities is not None:
+            sim._first_kick = packing.provenance.get("velocity_lag_steps", 0.0) == 0.0
         inv = np.argsort(sim.order)
         pc = packing.contacts
         if len(pc):
@@ -618,7 +628,7 @@ class Simulation:
             wall_kinds={wl["name"]: wl["kind"] for wl in walls}, material=mat,
             wall_material=wmat, gravity=self.gravity.copy(),
             geometry=dict(geometry or {}, walls=walls),
-            provenance=dict(provenance or {}),
+            provenance=dict(provenance or {}, velocity_lag_steps=0.0 if self._first_kick else 0.5),
             velocities=self.v[order].copy(), angular_velocities=self.w[order].copy(),
         )
 

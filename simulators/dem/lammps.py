@@ -719,7 +719,7 @@ def relax_read_back(packing, scene, *, soft=1e-3, strict=None, progress=None, **
     it after 35 min. Returns the Packing at the scene's moduli with ``provenance["static"]``;
     raises `NotStaticError` as `static.finish`."""
     s = float(packing.provenance.get("stiffness", 1.0))
-    sim = Simulation.from_packing(packing, damping=scene.damping)
+    sim = Simulation.from_packing(packing, motion=True, damping=scene.damping)
     if s != 1.0:
         # read at the scene's moduli × s: the same state as a simulation at the scene's moduli
         # scaled by s. The scale is set before `set_stiffness`, which then rescales no spring

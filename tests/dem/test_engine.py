@@ -190,3 +190,28 @@ def test_single_pass_and_parallel_loop_agree_to_roundoff(mode):
         return
     rel = [np.max(np.abs(p - q)) / max(np.max(np.abs(p)), 1e-300) for p, q in zip(a, b, strict=True)]
     assert 0.0 < max(rel) < ROUNDOFF[mode], rel
+
+
+def test_a_packing_handed_over_mid_run_continues_the_run():
+    """A state handed over mid-pour (`to_packing`, then `from_packing(motion=True)`, as
+    `lammps.relax_read_back` takes a LAMMPS state) continues the run: grains in flight, their
+    velocities (half a step behind the positions, `velocity_lag_steps`) and spins carried
+    over, follow the same paths (measured: bit for bit); restarted at rest (`motion=False`,
+    the default for static packings) they do not (0.12 r apart after 300 steps). (Grains in
+    contact follow to ~1e-2 r over 500 steps: the packing's springs are capped at the
+    elastic normal force, the step's at the damped one.)"""
+    sc = cup_scene(80, seed=1)
+    sim = _scene_sim(sc, 1e-3, 0.3, 0.0)
+    sim.run(100)                             # all still falling, none in contact
+    pk = sim.to_packing(geometry=dict(sc.geometry))
+    assert len(pk.contacts) == 0 and len(pk.wall_contacts) == 0
+    assert pk.provenance["velocity_lag_steps"] == 0.5 and np.abs(pk.velocities).max() > 0.05
+    kw = dict(dt=sim.dt, damping={"restitution": 0.3})
+    moved = Simulation.from_packing(pk, motion=True, **kw)
+    rest = Simulation.from_packing(pk, **kw)
+    for s in (sim, moved, rest):
+        s.run(300)
+    x = sim.to_packing(geometry=dict(sc.geometry)).positions
+    r = float(sc.radii.mean())
+    assert np.abs(moved.to_packing(geometry=dict(sc.geometry)).positions - x).max() < 1e-12 * r
+    assert np.abs(rest.to_packing(geometry=dict(sc.geometry)).positions - x).max() > 0.01 * r
