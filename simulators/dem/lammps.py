@@ -708,8 +708,9 @@ class LammpsEngine(P.Engine):
 
 
 def relax_read_back(packing, scene, *, soft=1e-3, strict=None, progress=None, **relax_kw):
-    """A LAMMPS state read back (`read_lammps_dump`, near rest) taken to the static criterion
-    the way this engine's `prepare` takes its poured packing there: at the scene's moduli ×
+    """A LAMMPS state read back (`read_lammps_dump`, near rest; its velocities and spins
+    kept, `Simulation.from_packing(motion=True)`) taken to the static criterion the way this
+    engine's `prepare` takes its poured packing there: at the scene's moduli ×
     `soft` — a state read at other moduli (LAMMPS stiffened it, ``stiffen``) is first brought
     there in one exact step (`protocols.stiffen_exact`: every overlap and Mindlin spring ×
     (s/soft)^{2/3}, every contact force kept) — then `protocols.relax` (the wall friction

@@ -415,7 +415,7 @@ def test_poured_run_read_back_at_the_soft_moduli_and_relaxed():
     engine's Hertz force there plus the Tsuji damping of the pour's restitution 0.3 (measured
     to round-off); `relax_read_back` (≈ 1.9 s) makes it static at the true moduli with the
     grain mass at 1 Hz (measured 2.4e-7; the bound 10×) and the contacts per grain of this
-    engine's pour of the same scene (4.35 against 4.33)."""
+    engine's pour of the same scene (4.34 against 4.33)."""
     sc = cup_scene(300)
     assert lammps_input(sc) == (POUR / "in.prepare").read_text()
     pk = read_lammps_dump(POUR / "atoms.dump", POUR / "contacts.dump", sc, stiffness=1e-3)
@@ -592,8 +592,8 @@ def test_read_back_run_made_static_has_the_grain_mass(run300):
     """The fast version of the slow 5 000-grain LAMMPS check (M̃ → M₀): the committed LAMMPS
     run (stiffened by LAMMPS), read back with its contacts and, as `LammpsEngine.prepare`
     does, softened (to moduli × 1e-3, its default) and relaxed (`relax_read_back`, ≈ 2 s),
-    meets the static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.1e-7; the
-    bound is 10×). It keeps the soft network (4.36 contacts per grain), as this engine's
+    meets the static criterion and M̃(2π·1 Hz) is its grain mass (measured 2.2e-7; the
+    bound is 10×). It keeps the soft network (4.31 contacts per grain), as this engine's
     pour does (4.3–4.4). (`make_static`, at the true moduli, leaves this run 1.9e-4 of a
     weight off balance: it is not in the engine's path.)"""
     sc, pk = run300
