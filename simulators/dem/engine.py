@@ -562,12 +562,13 @@ class Simulation:
         if walls is None:
             raise ValueError("`packing.geometry` has no 'walls' to restart from")
         mat = dict(packing.material)
+        motion = motion and packing.velocities is not None
         if motion:
             kwargs.setdefault("velocities", packing.velocities)
             kwargs.setdefault("angular_velocities", packing.angular_velocities)
         sim = cls(packing.positions, packing.radii, mat, dict(packing.wall_material), walls,
                   gravity=packing.gravity, **kwargs)
-        if motion and packing.velocities is not None:
+        if motion:
             sim._first_kick = packing.provenance.get("velocity_lag_steps", 0.0) == 0.0
         inv = np.argsort(sim.order)
         pc = packing.contacts

@@ -248,6 +248,16 @@ def _wall_shape(wall):
     return f"{'xyz'[ax]}plane {p} NULL" if n[ax] > 0 else f"{'xyz'[ax]}plane NULL {p}"
 
 
+def _langevin_drag(drag, spins_only=False):
+    """LAMMPS' zero-temperature ``fix langevin ... omega yes`` set to this engine's drag at
+    the rate `drag` (1/s): it drags the spins 10/3 times faster than the translations
+    (measured), so its rate k = 0.3 γ (damp 1/k) drags the spins at γ, and an added force
+    m v × `extra` brings its translational drag k m v to γ m v (to zero, `spins_only`).
+    Returns (k, extra)."""
+    k = 0.3 * drag
+    return k, k - (0.0 if spins_only else drag)
+
+
 class _Script:
     """A LAMMPS input under construction: the contact law, walls and drag of each stage."""
 
@@ -302,11 +312,7 @@ class _Script:
         self.drag = drag > 0
         if not self.drag:
             return c
-        # LAMMPS' Langevin drags the spins 10/3 times faster than the translations (``omega
-        # yes``, measured): set to drag the spins at γ (damp 10/(3γ)), its translational drag
-        # k m v (k = 0.3 γ) is brought to γ m v (or to zero, `spins_only`) by an added force
-        k = 0.3 * drag
-        extra = k - (0.0 if spins_only else drag)
+        k, extra = _langevin_drag(drag, spins_only)
         self.add(f"fix drag all langevin 0.0 0.0 {1.0 / k:.10g} 1 omega yes",
                  f"variable undragx atom mass*vx*{extra:.10g}",
                  f"variable undragy atom mass*vy*{extra:.10g}",
@@ -329,13 +335,12 @@ class _Script:
         every = max(1, nfall // 10)
         n1 = max(1, int(math.ceil(land * nfall)))
         n2 = max(1, int(math.ceil(settle_time / dt)))
-        ks = [0.3 * g for g in drags]   # Langevin drags the spins at 10/3 k (`law`)
+        rates = [_langevin_drag(g) for g in drags]
         self.add("variable stage equal 0")
-        for k, kk in enumerate(ks):
+        for k, (kk, _) in enumerate(rates):
             self.add(f"variable in{k} atom v_stage=={k}", f"group g{k} dynamic all var in{k}",
                      f"fix drag{k} g{k} langevin 0.0 0.0 {1.0 / kk:.10g} 1 omega yes")
-        extra = "+".join(f"(v_stage=={k})*({kk - g:.10g})"
-                         for k, (kk, g) in enumerate(zip(ks, drags, strict=True)))
+        extra = "+".join(f"(v_stage=={k})*({x:.10g})" for k, (_, x) in enumerate(rates))
         self.add(f"variable undrag equal {extra}",
                  "variable undragx atom mass*vx*v_undrag",
                  "variable undragy atom mass*vy*v_undrag",
@@ -411,11 +416,10 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     stop on the same criteria with `pour`'s and `relax`'s looser thresholds), then without
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
     `final_crossings` and half that. The state read back is then taken to the static
-    criterion by `relax_read_back`. Measured on `cup_scene(20000, seed=0)` on 2 ranks, by
-    default: 40 k steps in 3 min 47 s, packing fraction 0.5764, f_g 1 976.5 Hz; this
-    engine's own fillings 0.5745 and 1 946.8 ± 1.1 Hz (README: the two engines compared
-    step by step). The earlier input (LAMMPS' drag and step, walls not re-made): 80 k steps
-    in 3 min 35 s, 0.5764, 1 957.8 Hz.
+    criterion by `relax_read_back`. Measured on `cup_scene(20000)` on 2 ranks, by default:
+    37.7 k steps in 3 min 30 s, packing fraction 0.5758–0.5764, f_g 1 973.5 (seed 0) and
+    1 970.2 Hz (seed 1); this engine's fillings (seeds 0–2) 0.5745 and 1 952.2 ± 13.2 Hz
+    (README: the two engines compared step by step and filling by filling).
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
