@@ -12,8 +12,10 @@ reported (`NotStaticError`) and left out. Printed per packing: preparation wall 
 contact), grains without contacts, the fraction of grains with fewer than 4 contacts, the
 largest net force on a grain over its weight, f_g (the peak of |M̃| on 50 Hz–6 kHz,
 `simulators.dem.study.main_resonance`) and M̃(2π·1 Hz)/M₀; then per engine f_g mean ± the
-spread between fillings (sample standard deviation), and the difference of the means against
-that spread: the engines agree when the difference is within the spread.
+spread between fillings (sample standard deviation) and range, and the difference of the means
+against that spread (the engines agree when the difference is within the spread) and against
+its standard error (Welch: whether the fillings of the two engines differ by more than their
+spread explains).
 
 Run: ``python benchmarks/bench_lammps_engine.py [--n 2000] [--seeds 0 1 2] [--ranks 1]
 [--out DIR]`` (packings cached in DIR, default a temporary directory; LAMMPS: ``apt-get
@@ -112,13 +114,17 @@ def main(argv=None):
             print(f"{engine}: no static filling")
             return 1
         fg = np.array([r["f_g"] for r in rs])
-        stats[engine] = (fg.mean(), fg.std(ddof=1) if len(fg) > 1 else float("nan"))
+        stats[engine] = (fg.mean(), fg.std(ddof=1) if len(fg) > 1 else float("nan"), len(fg))
         print(f"{engine}: f_g = {stats[engine][0]:.1f} ± {stats[engine][1]:.1f} Hz "
-              f"({len(fg)} fillings)")
+              f"({len(fg)} fillings, range {fg.min():.1f}–{fg.max():.1f} Hz)")
     spread = np.nanmax([stats["lammps"][1], stats["numba"][1]])
     d = stats["lammps"][0] - stats["numba"][0]
+    # the standard error of the difference of the means (Welch): whether the engines' fillings
+    # differ beyond what the spread between fillings explains
+    se = float(np.hypot(*(s / np.sqrt(k) for _, s, k in stats.values())))
     print(f"difference of the means lammps − numba: {d:+.1f} Hz against a spread of {spread:.1f} Hz "
-          f"({'within' if abs(d) <= spread else 'outside'} the spread)")
+          f"({'within' if abs(d) <= spread else 'outside'} the spread); {d / se:+.1f} standard "
+          f"errors of the difference ({se:.1f} Hz)")
     numba_by_seed = {r["seed"]: r["f_g"] for r in res["numba"]}
     for r in res["lammps"]:
         if r["seed"] in numba_by_seed:
