@@ -417,9 +417,8 @@ def lammps_input(scene, protocol="pour", *, soft=1e-3, prep_restitution=0.3, set
     drag on translations and a drag `spin_drag`/crossing time on the spins, each for at most
     `final_crossings` and half that. The state read back is then taken to the static
     criterion by `relax_read_back`. Measured on `cup_scene(20000)` on 2 ranks, by default:
-    37.7 k steps in 3 min 30 s, packing fraction 0.5758–0.5764, f_g 1 973.5 (seed 0) and
-    1 970.2 Hz (seed 1); this engine's fillings (seeds 0–2) 0.5745 and 1 952.2 ± 13.2 Hz
-    (README: the two engines compared step by step and filling by filling).
+    37.7 k steps in 3 min 30 s; its fillings' f_g against this engine's: README (the two
+    engines compared step by step and filling by filling).
 
     Reads ``start.data`` (`initial_data`); writes ``final.data``, ``atoms.dump`` (id, radius,
     position, velocity, spin, net force and torque, and per wall the contact flag and its
