@@ -45,7 +45,7 @@ from simulators.dem.packing import Packing
 from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-8"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+ENGINE_VERSION = "numba-9"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
 # stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
 # stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
@@ -56,7 +56,8 @@ ENGINE_VERSION = "numba-8"  # 2: taken to the static criterion; 3: quasi-static 
 # (`static._fall_alone`); the parallel loop cut into slabs of grains (its key "-slabs"; one
 # thread's steps unchanged bit for bit); 8: `relax` mobilises the wall friction without a soft
 # minimisation before (the gravity cycle undid it); its minimisations aim at half the static
-# criterion (0.1 before)
+# criterion (0.1 before); 9: the gravity cycle's steps 2 crossing times each (3 before;
+# `relax`'s ``mobilise_crossings``), a grain let fall alone for up to 400 k steps (40 k before)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -351,7 +352,8 @@ def _gravity_cycle(sim, low_gravity, steps, minimise, tol, crossings, up_steps=N
 
 
 def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_tol=1e-2,
-          step_crossings=3, restitution=None, soft_tol=0.5 * C.STATIC_FORCE, static_crossings=200,
+          step_crossings=3, mobilise_crossings=2, restitution=None,
+          soft_tol=0.5 * C.STATIC_FORCE, static_crossings=200,
           static_rounds=20, static_tol=0.5 * C.STATIC_FORCE, method="local", newton_start=1e-3,
           exact=True, soft_rounds=20, mobilise=5, progress=None):
     """Take the packing to rest at the true stiffness (`simulators.dem.static`).
@@ -363,8 +365,12 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
 
     1. at the soft moduli, mobilise the wall friction (`_gravity_cycle`, `mobilise` steps down
        to `low_gravity` × g with frictionless walls and back up with friction, each minimised
-       (`settle_static`, `method`) to `step_tol`, at most `step_crossings` crossing times: the
-       Janssen effect; without it the wall friction is whatever the settling left, on the
+       (`settle_static`, `method`) to `step_tol`, at most `mobilise_crossings` crossing times:
+       the Janssen effect; each step ends on that budget, 0.4–8 weights off balance, so the
+       budget is what sets the cycle's cost: 2 crossing times (3 until numba-9) took the
+       poured default cup of seeds 0–5 49.4 k steps on average against 54.0 k (seed 0:
+       47.7 k against 60.4 k), static alike, side shares 0.290–0.298 against 0.280–0.298,
+       f_g 1 873.8 ± 14.0 Hz against 1 877.0 ± 15.6 Hz (README, "Preparation"); without it the wall friction is whatever the settling left, on the
        poured 1 500-grain cup a side share of −0.005 against +0.30, and −0.07 on the default
        5 000-grain cup); then minimise to `soft_tol` × each grain's weight (at most
        `soft_rounds` rounds): static there. (Until numba-8 a minimisation to 1e-3 of a weight
@@ -421,7 +427,7 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
     if exact and sim.material.get("friction", 0.0) > 0:
         if mobilise:
             info.append({"mobilise_steps": _gravity_cycle(sim, low_gravity, mobilise, minimise,
-                                                          step_tol, step_crossings)})
+                                                          step_tol, mobilise_crossings)})
         info.append({"soft_static": minimise(soft_tol, static_crossings, soft_rounds,
                                              balance=True)})
         info.append({"stiffen_exact": stiffen_exact(sim, 1.0)})

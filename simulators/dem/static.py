@@ -394,14 +394,20 @@ def _stiff_newton(sim, g, F, T, overlap, iterations=4):
     return F, T
 
 
-def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
+def _fall_alone(sim, g, tol, reach=2.0, max_steps=400_000, chunk=200):
     """Grain g settled alone, its neighbours held: a grain leaving an unstable perch (its
     residual growing chunk after chunk, restored by nothing) falls under gravity's lever alone,
-    ≈ √(r/g) — thousands of the packing's steps, which its stiffest contacts keep short. Here a
-    simulation of g and the grains within `reach` diameters of it (held: inverse masses zero;
-    only g's springs carried over) steps at g's own contact rate, with local damping, until g
-    is below `tol` × its weight at rest; then g is put there in `sim` with the springs it ended
-    with (the neighbour list rebuilt). Returns True if g moved."""
+    ≈ √(r/g) — thousands of the packing's steps, which its stiffest contacts keep short. A
+    grain pinched between a neighbour above and one below is slower still: it orbits about the
+    near-vertical line through its two contact points, a mechanism gravity does not restore,
+    driven only by its residual torque, until it meets a third grain (a poured 5 000-grain cup,
+    numba-8 with 2 crossing times per gravity step, seed 2: 6.8e-4 of m g r moved it 0.08 r,
+    145 k steps of the whole packing, 0.4 M here in 2.6 s; 40 k here, the cap until numba-9,
+    moved it 0.004 r). Here a simulation of g and the grains within `reach` diameters of it
+    (held: inverse masses zero; only g's springs carried over) steps at g's own contact rate,
+    with local damping, until g is below `tol` × its weight at rest (or twice `reach` away);
+    if it ends beyond `reach` the move is refused (False); else g is put there in `sim` with the springs it ended with (the
+    neighbour list rebuilt). Returns True if g moved."""
     x, r = sim.x, sim.r
     d = np.linalg.norm(x - x[g], axis=1)
     near = np.flatnonzero(d < r + r[g] + reach * 2 * r[g])
@@ -429,6 +435,8 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=40_000, chunk=200):
             if (_grain_residuals(sub, sub.fout[:1, :3], sub.fout[:1, 3:])[0] < tol
                     and sub.diag[7] == 0):
                 break
+            if not np.linalg.norm(sub.x[0] - x[g]) <= 2 * reach * 2 * r[g]:
+                break                    # far out of reach (it may pass it and come back)
     except FloatingPointError:
         return False
     # beyond `reach` diameters it could touch a grain left out

@@ -351,3 +351,20 @@ def test_a_grain_off_its_perch_falls_alone_to_the_floor():
     assert abs(sim.x[1, 0] - x[0, 0]) > 1.9 * R     # beside the lower grain, not on it
     F, T = sim.static_forces()
     assert np.linalg.norm(F[1]) < 1e-5 * w and np.linalg.norm(T[1]) < 1e-5 * w * R
+
+
+def test_a_grain_that_would_fall_out_of_reach_is_left_where_it_was():
+    """The perch above, but `reach` half a diameter: the grain comes to rest beside the lower
+    one, 1.4 diameters from where it sat (passing 2 on its way), so `_fall_alone` stops once
+    it is twice its reach away and refuses the move (it would put the grain among neighbours
+    it did not simulate): False, and every grain where it was."""
+    tilt = 0.05
+    e_gg = E / (2 * (1 - NU**2))
+    d_gg = (3 * M * 9.81 * math.cos(tilt) / (4 * e_gg * math.sqrt(R / 2))) ** (2 / 3)
+    up = (2 * R - d_gg) * np.array([math.sin(tilt), 0.0, math.cos(tilt)])
+    x = np.array([[5e-3, 1.5e-3, R - DELTA], [5e-3, 1.5e-3, R - DELTA] + up])
+    sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False,
+                     damping={"restitution": 0.5})
+    before = sim.x.copy()
+    assert not _fall_alone(sim, 1, 1e-5, reach=0.5)
+    np.testing.assert_array_equal(sim.x, before)
