@@ -175,9 +175,10 @@ def prep_cups(n, sources, save=None, threads=1, together=False):
     machine all along (a repeat still running when the last first one ends is stopped and not
     counted); each tree's times are the median of its finished runs. Timing the two once each
     at once instead lets the faster tree share the machine over all of its run and the slower
-    over part of its own. On the 2-core machine, 5 000 grains against 88690c9: one after the
-    other 54.1 s / 271.9 s = 5.03× (again in a later session: 54.4 s / 263.2 s = 4.84×),
-    `together` 66.6 s / 325.9 s = 4.90×, once each at once 65.9 s / 311.8 s = 4.73×."""
+    over part of its own. On the 2-core machine, 5 000 grains against 88690c9: numba-8 one
+    after the other 54.1 s / 271.9 s = 5.03× (again in a later session: 54.4 s / 263.2 s =
+    4.84×), `together` 66.6 s / 325.9 s = 4.90×, once each at once 65.9 s / 311.8 s = 4.73×;
+    numba-9 one after the other 49.8 s / 301.2 s = 6.05×."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
 

@@ -263,7 +263,11 @@ def stiffen_exact(sim, stiffness=1.0, iterations=8):
     iterated on the exact overlaps; a pair (or wall) that the move brings into contact is held
     at its gap from then on. No grain slides, so no contact — the wall contacts' friction
     included — is reversed, as stiffening by dynamics does (the packing expands as its
-    overlaps shrink). Returns the largest overlap error left relative to the new overlaps."""
+    overlaps shrink). The forces keep their magnitudes, not their directions: near
+    isostaticity the least sideways motion to overlaps 100 × smaller is far from affine, and
+    the normals turn (the default 5 000-grain cup: 1.4e-3 rad median, 8e-3 at most, leaving
+    it 0.57 weights off balance; the exact KKT solve gives the same), which the minimisation
+    after it removes. Returns the largest overlap error left relative to the new overlaps."""
     pk = sim.to_packing(original_order=False)
     pc, wc = pk.contacts, pk.wall_contacts
     pairs = np.asarray(pc.pairs, np.int64).reshape(-1, 2)
@@ -378,7 +382,8 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
        1 500-grain cups of seeds 0–5 took 217 k steps in all against 272 k, their side shares
        0.26–0.30 as before);
     2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and
-       Mindlin spring × s = soft^{2/3}, every contact force kept, no contact slides);
+       Mindlin spring × s = soft^{2/3}, every contact force's magnitude kept, no contact
+       slides);
     3. minimise to `static_tol` × the weight what the move left (`settle_static`: at most
        `static_rounds` rounds of `static_crossings` crossing times' worth of steps, Newton
        from `newton_start`).
