@@ -178,7 +178,7 @@ def prep_cups(n, sources, save=None, threads=1, together=False):
     over part of its own. On the 2-core machine, 5 000 grains against 88690c9: numba-8 one
     after the other 54.1 s / 271.9 s = 5.03× (again in a later session: 54.4 s / 263.2 s =
     4.84×), `together` 66.6 s / 325.9 s = 4.90×, once each at once 65.9 s / 311.8 s = 4.73×;
-    numba-9 one after the other 49.8 s / 301.2 s = 6.05×."""
+    numba-10 one after the other 49.8 s / 301.2 s = 6.05×."""
     from simulators.dem.packing import Packing
     from simulators.dem.static import static_report
 

@@ -45,7 +45,7 @@ from simulators.dem.packing import Packing
 from simulators.dem.sparse_lu import factor, grain_ordering
 from simulators.dem.static import finish, settle_static
 
-ENGINE_VERSION = "numba-9"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
+ENGINE_VERSION = "numba-10"  # 2: taken to the static criterion; 3: quasi-static relax, raises;
 # 4: density-scaled minimisers; wall friction mobilised, static at the soft moduli, then
 # stiffened exactly (`stiffen_exact`); pour settles 20 crossing times; 5: pour at 0.3 T_R,
 # stiffen_exact's penalty form, the step loop's sweeps reordered (forces summed in another
@@ -56,8 +56,9 @@ ENGINE_VERSION = "numba-9"  # 2: taken to the static criterion; 3: quasi-static 
 # (`static._fall_alone`); the parallel loop cut into slabs of grains (its key "-slabs"; one
 # thread's steps unchanged bit for bit); 8: `relax` mobilises the wall friction without a soft
 # minimisation before (the gravity cycle undid it); its minimisations aim at half the static
-# criterion (0.1 before); 9: the gravity cycle's steps 2 crossing times each (3 before;
-# `relax`'s ``mobilise_crossings``), a grain let fall alone for up to 400 k steps (40 k before)
+# criterion (0.1 before); 10 (9 was a trial that did not land): the gravity cycle's steps
+# 2 crossing times each (3 before; `relax`'s ``mobilise_crossings``), a grain let fall alone
+# for up to 400 k steps (40 k before)
 PROTOCOLS = ("pour", "tap", "vibrate", "compact", "pressure")
 # the pour's time step in Rayleigh times (`pour`; the engine's default is `config.DT_FRACTION`)
 POUR_DT_FRACTION = 0.3
@@ -371,13 +372,14 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
        to `low_gravity` × g with frictionless walls and back up with friction, each minimised
        (`settle_static`, `method`) to `step_tol`, at most `mobilise_crossings` crossing times:
        the Janssen effect; each step ends on that budget, 0.4–8 weights off balance, so the
-       budget is what sets the cycle's cost: 2 crossing times (3 until numba-9) took the
+       budget is what sets the cycle's cost: 2 crossing times (3 until numba-10) took the
        poured default cup of seeds 0–5 49.4 k steps on average against 54.0 k (seed 0:
        47.7 k against 60.4 k), static alike, side shares 0.290–0.298 against 0.280–0.298,
-       f_g 1 873.8 ± 14.0 Hz against 1 877.0 ± 15.6 Hz (README, "Preparation"); without it the wall friction is whatever the settling left, on the
-       poured 1 500-grain cup a side share of −0.005 against +0.30, and −0.07 on the default
-       5 000-grain cup); then minimise to `soft_tol` × each grain's weight (at most
-       `soft_rounds` rounds): static there. (Until numba-8 a minimisation to 1e-3 of a weight
+       f_g 1 873.8 ± 14.0 Hz against 1 877.0 ± 15.6 Hz (README, "Preparation"); without it
+       the wall friction is whatever the settling left, on the poured 1 500-grain cup a side
+       share of −0.005 against +0.30, and −0.07 on the default 5 000-grain cup); then
+       minimise to `soft_tol` × each grain's weight (at most `soft_rounds` rounds): static
+       there. (Until numba-8 a minimisation to 1e-3 of a weight
        came first; the cycle's first step, gravity lowered, undoes it: without it the poured
        1 500-grain cups of seeds 0–5 took 217 k steps in all against 272 k, their side shares
        0.26–0.30 as before);
