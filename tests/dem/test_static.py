@@ -23,6 +23,7 @@ from simulators.dem.static import (
     _lever_arms,
     _load_coupling,
     _move_grain,
+    _net_loads,
     _restore,
     _save,
     balance_grains,
@@ -351,6 +352,62 @@ def test_a_grain_off_its_perch_falls_alone_to_the_floor():
     assert abs(sim.x[1, 0] - x[0, 0]) > 1.9 * R     # beside the lower grain, not on it
     F, T = sim.static_forces()
     assert np.linalg.norm(F[1]) < 1e-5 * w and np.linalg.norm(T[1]) < 1e-5 * w * R
+
+
+def _orbit_to_third_contact(pk, g):
+    """Where grain g of `pk`, on two contacts, first touches a third grain when it turns about
+    the line through its two contact points (neither contact point moves) in the sense its
+    residual load drives it: (travel / r, that grain). Geometry alone, from the stored
+    contacts and the net load (stored contact forces + weight)."""
+    pc = pk.contacts
+    mine = np.flatnonzero((pc.pairs == g).any(axis=1))
+    assert len(mine) == 2 and not (pk.wall_contacts.particle == g).any()
+    x, r = pk.positions[g], pk.radii[g]
+    sign = np.where(pc.pairs[mine, 0] == g, 1.0, -1.0)        # normals point i → j
+    points = x + (r - 0.5 * pc.overlaps[mine])[:, None] * sign[:, None] * pc.normals[mine]
+    e = (points[1] - points[0]) / np.linalg.norm(points[1] - points[0])
+    F, T = _net_loads(pk)
+    drive = np.sign(F[g] @ np.cross(e, x - points[0]) + T[g] @ e)   # virtual work of the turn
+    others = np.setdiff1d(np.arange(len(pk)), np.concatenate([[g], pc.pairs[mine].ravel()]))
+    for phi in np.linspace(0.0, 0.5, 20001)[1:]:
+        v = x - points[0]
+        c, s_ = math.cos(drive * phi), math.sin(drive * phi)
+        xp = points[0] + v * c + np.cross(e, v) * s_ + e * (e @ v) * (1 - c)
+        gap = np.linalg.norm(pk.positions[others] - xp, axis=1) - pk.radii[others] - r
+        if gap.min() <= 0:
+            return np.linalg.norm(xp - x) / r, int(others[np.argmin(gap)])
+    raise AssertionError("no third grain within half a turn")
+
+
+def test_a_pinched_grain_orbits_alone_to_a_third_contact():
+    """A grain pinched between a neighbour above and one below (≈ 25 weights each), off
+    balance by 6.8e-4 of m g r about the near-vertical line through its two contact points: a
+    mechanism gravity does not restore (tests/data/make_pinched_grain.py, from a poured
+    5 000-grain cup). Held neighbours give it nothing to lean on until it meets a third grain,
+    which geometry alone finds 0.080 r along its orbit. `_fall_alone` takes it there and to
+    rest (measured: 0.0836 r, residual 9e-8, on three contacts); with numba-8's cap of 40 k
+    steps it moved 0.004 r and was left 6.7e-4 off balance."""
+    pk = committed_packing("pinched_grain")
+    travel, third = _orbit_to_third_contact(pk, 0)
+    assert 0.05 < travel < 0.12
+    sim = Simulation.from_packing(pk)
+    sim.material["rolling_friction"] = sim.wall_material["rolling_friction"] = 0.0
+    inv = np.argsort(sim.order)
+    g = int(inv[0])
+    x0 = sim.x[g].copy()
+    w = sim.m[g] * 9.81
+
+    def residual():
+        F, T = sim.static_forces()
+        return max(np.linalg.norm(F[g]) / w, np.linalg.norm(T[g]) / (w * sim.r[g]))
+
+    assert residual() > 5e-4
+    assert _fall_alone(sim, g, 5e-5)
+    assert residual() < 5e-5
+    assert np.linalg.norm(sim.x[g] - x0) / sim.r[g] == pytest.approx(travel, rel=0.1)
+    pairs = sim.to_packing(original_order=False).contacts.pairs
+    touching = set(pairs[(pairs == g).any(axis=1)].ravel()) - {g}
+    assert len(touching) == 3 and int(inv[third]) in touching
 
 
 def test_a_grain_that_would_fall_out_of_reach_is_left_where_it_was():
