@@ -379,8 +379,8 @@ def relax(sim, scene, *, low_gravity=0.05, stiffen_steps=10, ramp_steps=5, step_
        the wall friction is whatever the settling left, on the poured 1 500-grain cup a side
        share of −0.005 against +0.30, and −0.07 on the default 5 000-grain cup); then
        minimise to `soft_tol` × each grain's weight (at most `soft_rounds` rounds): static
-       there. (Until numba-8 a minimisation to 1e-3 of a weight
-       came first; the cycle's first step, gravity lowered, undoes it: without it the poured
+       there. (Until numba-8 a minimisation to 1e-3 of a weight came first; the cycle's
+       first step, gravity lowered, undoes it: without it the poured
        1 500-grain cups of seeds 0–5 took 217 k steps in all against 272 k, their side shares
        0.26–0.30 as before);
     2. stiffen it to the true moduli in one exact step (`stiffen_exact`: every overlap and

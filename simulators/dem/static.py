@@ -403,11 +403,12 @@ def _fall_alone(sim, g, tol, reach=2.0, max_steps=400_000, chunk=200):
     driven only by its residual torque, until it meets a third grain (a poured 5 000-grain cup,
     numba-8 with 2 crossing times per gravity step, seed 2, `tests/data/pinched_grain.h5`:
     6.8e-4 of m g r moved it 0.08 r, 145 k steps of the whole packing, 0.4 M here in 2.6 s;
-    40 k here, the cap until numba-10, moved it 0.004 r). Here a simulation of g and the grains within `reach` diameters of it
-    (held: inverse masses zero; only g's springs carried over) steps at g's own contact rate,
-    with local damping, until g is below `tol` × its weight at rest (or twice `reach` away);
-    if it ends beyond `reach` the move is refused (False); else g is put there in `sim` with
-    the springs it ended with (the neighbour list rebuilt). Returns True if g moved."""
+    40 k here, the cap until numba-10, moved it 0.004 r). Here a simulation of g and the
+    grains within `reach` diameters of it (held: inverse masses zero; only g's springs
+    carried over) steps at g's own contact rate, with local damping, until g is below `tol`
+    × its weight at rest (or twice `reach` away); if it ends beyond `reach` the move is
+    refused (False); else g is put there in `sim` with the springs it ended with (the
+    neighbour list rebuilt). Returns True if g moved."""
     x, r = sim.x, sim.r
     d = np.linalg.norm(x - x[g], axis=1)
     near = np.flatnonzero(d < r + r[g] + reach * 2 * r[g])

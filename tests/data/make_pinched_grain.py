@@ -37,7 +37,8 @@ class _Stiffened(Exception):
 def stiffened_state(seed=2):
     """The simulation after `stiffen_exact` and one round of the final minimisation."""
     scene = cup_scene(5000, seed=seed)
-    S._fall_alone = functools.partial(S._fall_alone, max_steps=40_000)
+    fall = S._fall_alone
+    S._fall_alone = functools.partial(fall, max_steps=40_000)
     stiffen = P.stiffen_exact
     held = {}
 
@@ -55,7 +56,7 @@ def stiffened_state(seed=2):
     except _Stiffened:
         pass
     finally:
-        P.stiffen_exact = stiffen
+        P.stiffen_exact, S._fall_alone = stiffen, fall
     return held["sim"]
 
 

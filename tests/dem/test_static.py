@@ -329,19 +329,25 @@ def test_balance_grains_moves_only_the_grains_off_balance():
     np.testing.assert_array_equal(sim.x[still], x0[still])
 
 
-def test_a_grain_off_its_perch_falls_alone_to_the_floor():
-    """A grain on top of another (which rests on the floor), 0.1 r off the vertical: an
-    unstable perch, left only by gravity's lever. `_fall_alone` lets it fall with the lower
-    grain held: it comes to rest on the floor at the Hertz overlap of its weight, δ (module
-    docstring), and the packing it is put back into sees it balanced (its springs carried
-    over), the held grain not moved."""
-    tilt = 0.05                                    # rad from the vertical
+def _perched_pair(tilt=0.05):
+    """A grain on top of another resting on the floor, `tilt` rad off the vertical, at the
+    Hertz overlap of its weight's normal part: (simulation, initial positions)."""
     e_gg = E / (2 * (1 - NU**2))
     d_gg = (3 * M * 9.81 * math.cos(tilt) / (4 * e_gg * math.sqrt(R / 2))) ** (2 / 3)
     up = (2 * R - d_gg) * np.array([math.sin(tilt), 0.0, math.cos(tilt)])
     x = np.array([[5e-3, 1.5e-3, R - DELTA], [5e-3, 1.5e-3, R - DELTA] + up])
     sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False,
                      damping={"restitution": 0.5})
+    return sim, x
+
+
+def test_a_grain_off_its_perch_falls_alone_to_the_floor():
+    """A grain on top of another (which rests on the floor), 0.1 r off the vertical: an
+    unstable perch, left only by gravity's lever. `_fall_alone` lets it fall with the lower
+    grain held: it comes to rest on the floor at the Hertz overlap of its weight, δ (module
+    docstring), and the packing it is put back into sees it balanced (its springs carried
+    over), the held grain not moved."""
+    sim, x = _perched_pair()
     w = M * 9.81
     F, _ = sim.static_forces()
     assert np.linalg.norm(F[1]) < 0.1 * w          # perched: nearly balanced, not stable
@@ -363,14 +369,13 @@ def _orbit_to_third_contact(pk, g):
     mine = np.flatnonzero((pc.pairs == g).any(axis=1))
     assert len(mine) == 2 and not (pk.wall_contacts.particle == g).any()
     x, r = pk.positions[g], pk.radii[g]
-    sign = np.where(pc.pairs[mine, 0] == g, 1.0, -1.0)        # normals point i → j
-    points = x + (r - 0.5 * pc.overlaps[mine])[:, None] * sign[:, None] * pc.normals[mine]
+    points = x + np.array(_lever_arms(pk, g))
     e = (points[1] - points[0]) / np.linalg.norm(points[1] - points[0])
     F, T = _net_loads(pk)
-    drive = np.sign(F[g] @ np.cross(e, x - points[0]) + T[g] @ e)   # virtual work of the turn
+    v = x - points[0]
+    drive = np.sign(F[g] @ np.cross(e, v) + T[g] @ e)   # virtual work of the turn
     others = np.setdiff1d(np.arange(len(pk)), np.concatenate([[g], pc.pairs[mine].ravel()]))
     for phi in np.linspace(0.0, 0.5, 20001)[1:]:
-        v = x - points[0]
         c, s_ = math.cos(drive * phi), math.sin(drive * phi)
         xp = points[0] + v * c + np.cross(e, v) * s_ + e * (e @ v) * (1 - c)
         gap = np.linalg.norm(pk.positions[others] - xp, axis=1) - pk.radii[others] - r
@@ -415,13 +420,7 @@ def test_a_grain_that_would_fall_out_of_reach_is_left_where_it_was():
     one, 1.4 diameters from where it sat (passing 2 on its way), so `_fall_alone` stops once
     it is twice its reach away and refuses the move (it would put the grain among neighbours
     it did not simulate): False, and every grain where it was."""
-    tilt = 0.05
-    e_gg = E / (2 * (1 - NU**2))
-    d_gg = (3 * M * 9.81 * math.cos(tilt) / (4 * e_gg * math.sqrt(R / 2))) ** (2 / 3)
-    up = (2 * R - d_gg) * np.array([math.sin(tilt), 0.0, math.cos(tilt)])
-    x = np.array([[5e-3, 1.5e-3, R - DELTA], [5e-3, 1.5e-3, R - DELTA] + up])
-    sim = Simulation(x, R, MAT, WALL, box_walls(12e-3, 3e-3), sort=False,
-                     damping={"restitution": 0.5})
+    sim, x = _perched_pair()
     before = sim.x.copy()
     assert not _fall_alone(sim, 1, 1e-5, reach=0.5)
     np.testing.assert_array_equal(sim.x, before)
